@@ -40,7 +40,10 @@ fn human_report(input: &Path, output: &Path, r: &CleanupReport) -> String {
         h.skipped.len()
     ));
     for skipped in &h.skipped {
-        out.push_str(&format!("    left open: {} border vertices, {}\n", skipped.border_vertices, skipped.reason));
+        out.push_str(&format!(
+            "    left open: {} border vertices, {}\n",
+            skipped.border_vertices, skipped.reason
+        ));
     }
     out.push_str(&format!(
         "  vertices {} -> {} ({:.2}% of the input's removed)\n",

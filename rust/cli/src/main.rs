@@ -9,11 +9,15 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use fidmark_core::io::read_mesh;
 use fidmark_core::MeshInfo;
+use fidmark_core::io::read_mesh;
 
 #[derive(Parser)]
-#[command(name = "fidmark", version, about = "Facial motion-capture markers on 3D face scans")]
+#[command(
+    name = "fidmark",
+    version,
+    about = "Facial motion-capture markers on 3D face scans"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -107,21 +111,36 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Info { scan, json } => info(&scan, json),
-        Command::Align { scan, template, region, overlap, json } => {
-            align::run(&scan, &template, region.as_deref(), overlap, json)
-        }
-        Command::Clean { input, output, json } => clean::run(&input, &output, json),
-        Command::Estimate { scan, template, markers, json, csv, no_clean } => {
-            estimate::run(&estimate::Request {
-                scan: &scan,
-                template: template.as_deref(),
-                markers: &markers,
-                json: json.as_deref(),
-                csv: csv.as_deref(),
-                clean: !no_clean,
-            })
-        }
-        Command::Template { action: TemplateAction::Show { file, json } } => template::show(file.as_deref(), json),
+        Command::Align {
+            scan,
+            template,
+            region,
+            overlap,
+            json,
+        } => align::run(&scan, &template, region.as_deref(), overlap, json),
+        Command::Clean {
+            input,
+            output,
+            json,
+        } => clean::run(&input, &output, json),
+        Command::Estimate {
+            scan,
+            template,
+            markers,
+            json,
+            csv,
+            no_clean,
+        } => estimate::run(&estimate::Request {
+            scan: &scan,
+            template: template.as_deref(),
+            markers: &markers,
+            json: json.as_deref(),
+            csv: csv.as_deref(),
+            clean: !no_clean,
+        }),
+        Command::Template {
+            action: TemplateAction::Show { file, json },
+        } => template::show(file.as_deref(), json),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -149,18 +168,42 @@ fn human_report(name: &str, info: &MeshInfo) -> String {
     let [x1, y1, z1] = info.bbox_max;
     let rows = [
         ("vertices", grouped(info.vertices)),
-        ("faces", format!("{} ({} triangles)", grouped(info.faces), grouped(info.triangles))),
-        ("UVs", if info.has_uvs { "per corner".into() } else { "none".into() }),
+        (
+            "faces",
+            format!(
+                "{} ({} triangles)",
+                grouped(info.faces),
+                grouped(info.triangles)
+            ),
+        ),
+        (
+            "UVs",
+            if info.has_uvs {
+                "per corner".into()
+            } else {
+                "none".into()
+            },
+        ),
         (
             "components",
-            format!("{} (largest: {} triangles)", grouped(info.components), grouped(info.largest_component)),
+            format!(
+                "{} (largest: {} triangles)",
+                grouped(info.components),
+                grouped(info.largest_component)
+            ),
         ),
         ("boundary loops", grouped(info.boundary_loops)),
         ("non-manifold edges", grouped(info.non_manifold_edges)),
         ("non-manifold vertices", grouped(info.non_manifold_vertices)),
         ("unreferenced vertices", grouped(info.unreferenced_vertices)),
-        ("bounding box", format!("({x0:.4}, {y0:.4}, {z0:.4}) .. ({x1:.4}, {y1:.4}, {z1:.4})")),
-        ("size", format!("{:.4} x {:.4} x {:.4}", x1 - x0, y1 - y0, z1 - z0)),
+        (
+            "bounding box",
+            format!("({x0:.4}, {y0:.4}, {z0:.4}) .. ({x1:.4}, {y1:.4}, {z1:.4})"),
+        ),
+        (
+            "size",
+            format!("{:.4} x {:.4} x {:.4}", x1 - x0, y1 - y0, z1 - z0),
+        ),
         ("mean edge length", format!("{:.4}", info.mean_edge_length)),
     ];
     let mut out = format!("{name}\n");

@@ -19,7 +19,10 @@ pub fn show(file: Option<&Path>, json: bool) -> Result<(), String> {
             "fiducials": template.fiducials,
             "marker_sets": template.marker_sets,
         });
-        println!("{}", serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?
+        );
     } else {
         print!("{}", describe(&template));
     }
@@ -39,12 +42,22 @@ fn describe(template: &Template) -> String {
     out.push_str(&format!("fiducials ({}):\n", template.fiducials.len()));
     for f in &template.fiducials {
         let p = f.position * 1000.0;
-        out.push_str(&format!("  {:<6} ({:7.1}, {:7.1}, {:7.1}) mm  {}\n", f.name, p.x, p.y, p.z, f.description));
+        out.push_str(&format!(
+            "  {:<6} ({:7.1}, {:7.1}, {:7.1}) mm  {}\n",
+            f.name, p.x, p.y, p.z, f.description
+        ));
     }
     for set in &template.marker_sets {
-        out.push_str(&format!("\nmarker set {} ({} markers", set.name, set.markers.len()));
+        out.push_str(&format!(
+            "\nmarker set {} ({} markers",
+            set.name,
+            set.markers.len()
+        ));
         if set.min_spacing > 0.0 {
-            out.push_str(&format!(", at least {:.0} mm apart", set.min_spacing * 1000.0));
+            out.push_str(&format!(
+                ", at least {:.0} mm apart",
+                set.min_spacing * 1000.0
+            ));
         }
         out.push_str(&format!("): {}\n", set.description));
         for m in &set.markers {

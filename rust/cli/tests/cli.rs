@@ -4,12 +4,20 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn fidmark(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_fidmark")).args(args).output().unwrap();
-    (out.status.success(), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+    let out = Command::new(env!("CARGO_BIN_EXE_fidmark"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
 }
 
 fn ict_neutral() -> Option<PathBuf> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/ict-facekit/neutral.obj");
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/ict-facekit/neutral.obj");
     if path.exists() {
         Some(path)
     } else {
@@ -24,7 +32,10 @@ fn info_on_the_ict_neutral_head() {
     let (ok, stdout, stderr) = fidmark(&["info", path.to_str().unwrap()]);
     assert!(ok, "{stderr}");
     assert!(stdout.contains("vertices               14,388"), "{stdout}");
-    assert!(stdout.contains("faces                  14,340 (28,552 triangles)"), "{stdout}");
+    assert!(
+        stdout.contains("faces                  14,340 (28,552 triangles)"),
+        "{stdout}"
+    );
 
     let (ok, stdout, _) = fidmark(&["info", "--json", path.to_str().unwrap()]);
     assert!(ok);
@@ -51,7 +62,10 @@ fn bad_files_exit_non_zero_with_a_message() {
         let (ok, stdout, stderr) = fidmark(&["info", path.to_str().unwrap()]);
         assert!(!ok, "{name} should fail");
         assert!(stdout.is_empty());
-        assert!(stderr.starts_with("fidmark: ") && stderr.contains(expected), "{name}: {stderr}");
+        assert!(
+            stderr.starts_with("fidmark: ") && stderr.contains(expected),
+            "{name}: {stderr}"
+        );
     }
 }
 
@@ -72,7 +86,8 @@ fn estimate_writes_json_and_csv_for_a_face() {
     ]);
     assert!(ok, "{stderr}");
     assert!(stdout.contains("68 'ibug68' markers"), "{stdout}");
-    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     for key in ["markers", "fiducials", "transform", "cleanup", "timings_ms"] {
         assert!(report.get(key).is_some(), "{key}");
     }
@@ -82,8 +97,14 @@ fn estimate_writes_json_and_csv_for_a_face() {
         assert!(first.get(key).is_some(), "{key}");
     }
     let rows = std::fs::read_to_string(&csv).unwrap();
-    assert_eq!(rows.lines().next(), Some("kind,name,x,y,z,face,vertex,confidence"));
-    assert_eq!(rows.lines().filter(|l| l.starts_with("marker,")).count(), 68);
+    assert_eq!(
+        rows.lines().next(),
+        Some("kind,name,x,y,z,face,vertex,confidence")
+    );
+    assert_eq!(
+        rows.lines().filter(|l| l.starts_with("marker,")).count(),
+        68
+    );
 }
 
 #[test]
@@ -99,7 +120,11 @@ fn estimate_refuses_what_is_not_a_face_and_unknown_marker_sets() {
             for i in 0..=n {
                 for j in 0..=n {
                     let (u, v) = (i as f32 / n as f32, j as f32 / n as f32);
-                    let p = match axis { 0 => [side, u, v], 1 => [u, side, v], _ => [u, v, side] };
+                    let p = match axis {
+                        0 => [side, u, v],
+                        1 => [u, side, v],
+                        _ => [u, v, side],
+                    };
                     obj += &format!("v {} {} {}\n", p[0], p[1], p[2]);
                     count += 1;
                 }
@@ -121,7 +146,10 @@ fn estimate_refuses_what_is_not_a_face_and_unknown_marker_sets() {
     let Some(face) = ict_neutral() else { return };
     let (ok, _, stderr) = fidmark(&["estimate", face.to_str().unwrap(), "--markers", "nope"]);
     assert!(!ok);
-    assert!(stderr.contains("no marker set 'nope'") && stderr.contains("mocap"), "{stderr}");
+    assert!(
+        stderr.contains("no marker set 'nope'") && stderr.contains("mocap"),
+        "{stderr}"
+    );
 }
 
 #[test]
@@ -130,7 +158,13 @@ fn align_takes_a_template_file_with_its_face_region() {
     let dir = tempfile::tempdir().unwrap();
     let template = dir.path().join("template.json");
     fidmark_core::Template::builtin().save(&template).unwrap();
-    let (ok, stdout, stderr) = fidmark(&["align", face.to_str().unwrap(), "--template", template.to_str().unwrap(), "--json"]);
+    let (ok, stdout, stderr) = fidmark(&[
+        "align",
+        face.to_str().unwrap(),
+        "--template",
+        template.to_str().unwrap(),
+        "--json",
+    ]);
     assert!(ok, "{stderr}");
     let report: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(report["success"], true);

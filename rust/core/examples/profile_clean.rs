@@ -2,12 +2,18 @@
 //! Usage: cargo run --release -p fidmark-core --example profile_clean -- SCAN [RUNS]
 use std::time::Instant;
 
-use fidmark_core::cleanup::{self, components, duplicates, holes, nonmanifold_edges, nonmanifold_vertices, spikes, strips, CleanupOptions, Work};
+use fidmark_core::cleanup::{
+    self, CleanupOptions, Work, components, duplicates, holes, nonmanifold_edges,
+    nonmanifold_vertices, spikes, strips,
+};
 
 fn main() {
     let mut args = std::env::args().skip(1);
     let path = args.next().expect("usage: profile_clean SCAN [RUNS]");
-    let runs: usize = args.next().map(|r| r.parse().expect("RUNS is a number")).unwrap_or(5);
+    let runs: usize = args
+        .next()
+        .map(|r| r.parse().expect("RUNS is a number"))
+        .unwrap_or(5);
     let mesh = fidmark_core::io::read_mesh(&path).expect("readable mesh");
     let options = CleanupOptions::default();
     let mut times = Vec::new();
@@ -20,7 +26,10 @@ fn main() {
         }
     }
     times.sort_by(f64::total_cmp);
-    println!("clean: median {:.1} ms over {runs} runs ({times:.0?})", times[runs / 2]);
+    println!(
+        "clean: median {:.1} ms over {runs} runs ({times:.0?})",
+        times[runs / 2]
+    );
 
     let mut work = Work::from_mesh(&mesh);
     let mut lap = Instant::now();
@@ -53,5 +62,9 @@ fn main() {
     step("(topology for holes)", &mut work, None);
     let report = holes::fill_all(&mut work, &options);
     step("holes", &mut work, None);
-    println!("  filled {} skipped {}", report.filled, report.skipped.len());
+    println!(
+        "  filled {} skipped {}",
+        report.filled,
+        report.skipped.len()
+    );
 }

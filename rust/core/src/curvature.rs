@@ -45,14 +45,24 @@ impl Curvature {
 
     /// The same curvature seen from the other side of the surface (normal reversed).
     pub fn flipped(&self) -> Self {
-        Self { k1: -self.k2, k2: -self.k1, dir1: self.dir2, dir2: self.dir1, fitted: self.fitted }
+        Self {
+            k1: -self.k2,
+            k2: -self.k1,
+            dir1: self.dir2,
+            dir2: self.dir1,
+            fitted: self.fitted,
+        }
     }
 
     /// Koenderink's shape index in [-1, 1]: -1 cup, -0.5 rut, 0 saddle, 0.5 ridge, 1 cap.
     /// Undefined for a plane (both curvatures zero); reported as 0 there.
     pub fn shape_index(&self) -> f32 {
         if self.k1 == self.k2 {
-            return if self.k1 == 0.0 { 0.0 } else { self.k1.signum() };
+            return if self.k1 == 0.0 {
+                0.0
+            } else {
+                self.k1.signum()
+            };
         }
         std::f32::consts::FRAC_2_PI * ((self.k1 + self.k2) / (self.k1 - self.k2)).atan()
     }
@@ -65,7 +75,11 @@ pub fn curvatures(positions: &[Vec3], topology: &Topology) -> Vec<Curvature> {
         .into_par_iter()
         .map(|v| {
             let ring = two_ring(topology, v as u32);
-            fit_paraboloid(positions[v], normals[v], ring.iter().map(|&w| positions[w as usize]))
+            fit_paraboloid(
+                positions[v],
+                normals[v],
+                ring.iter().map(|&w| positions[w as usize]),
+            )
         })
         .collect()
 }
@@ -89,7 +103,11 @@ fn ring_of(topology: &Topology, centres: impl Iterator<Item = u32>) -> Vec<u32> 
 }
 
 /// Fits the height function around `centre` and reads off its principal curvatures.
-pub fn fit_paraboloid(centre: Vec3, normal: Vec3, neighbours: impl Iterator<Item = Vec3>) -> Curvature {
+pub fn fit_paraboloid(
+    centre: Vec3,
+    normal: Vec3,
+    neighbours: impl Iterator<Item = Vec3>,
+) -> Curvature {
     let n = normal.as_dvec3().normalize_or_zero();
     if n == DVec3::ZERO {
         return Curvature::default();
@@ -117,7 +135,10 @@ fn least_squares_height(points: &[DVec3]) -> Option<[f64; 5]> {
         _ => 5,
     };
     // Dividing x, y, h by the ring's size makes every unknown order one.
-    let scale = points.iter().map(|p| p.truncate().length()).fold(0.0, f64::max);
+    let scale = points
+        .iter()
+        .map(|p| p.truncate().length())
+        .fold(0.0, f64::max);
     if scale == 0.0 {
         return None;
     }
@@ -135,7 +156,13 @@ fn least_squares_height(points: &[DVec3]) -> Option<[f64; 5]> {
     }
     let solved = solve(&mut normal_matrix, &mut rhs, unknowns)?;
     // Back to mesh units: h/s = A (x/s)^2 + ... + D (x/s) => a = A / s, d = D.
-    Some([solved[0] / scale, solved[1] / scale, solved[2] / scale, solved[3], solved[4]])
+    Some([
+        solved[0] / scale,
+        solved[1] / scale,
+        solved[2] / scale,
+        solved[3],
+        solved[4],
+    ])
 }
 
 /// Gaussian elimination with partial pivoting on the leading `n` x `n` block. Hand-written:
@@ -190,7 +217,11 @@ fn principal_curvatures([a, b, c, d, e]: [f64; 5], u: DVec3, w: DVec3, n: DVec3)
         } else {
             DVec2::new(k - s22, s21)
         };
-        let p = if p.length_squared() < 1e-24 { DVec2::X } else { p };
+        let p = if p.length_squared() < 1e-24 {
+            DVec2::X
+        } else {
+            p
+        };
         (p.x * (u + fx * n) + p.y * (w + fy * n)).normalize_or(u)
     };
     let dir1 = direction_for(k1);
@@ -211,7 +242,11 @@ mod tests {
     use super::*;
 
     /// A (2n+1)^2 grid over [-r, r]^2 lifted onto `height`, two triangles per cell.
-    fn height_field(n: i32, r: f32, height: impl Fn(f32, f32) -> f32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    fn height_field(
+        n: i32,
+        r: f32,
+        height: impl Fn(f32, f32) -> f32,
+    ) -> (Vec<Vec3>, Vec<[u32; 3]>) {
         let side = (2 * n + 1) as u32;
         let mut positions = Vec::new();
         for j in -n..=n {
@@ -242,7 +277,10 @@ mod tests {
     fn sphere_cap_has_equal_positive_curvatures() {
         // The top of a sphere of radius 2 seen from outside (normal +z): a cap.
         let k = at_centre(10, 0.3, |x, y| (4.0 - x * x - y * y).sqrt());
-        assert!((k.k1 - 0.5).abs() < 0.01 && (k.k2 - 0.5).abs() < 0.01, "{k:?}");
+        assert!(
+            (k.k1 - 0.5).abs() < 0.01 && (k.k2 - 0.5).abs() < 0.01,
+            "{k:?}"
+        );
         assert!((k.shape_index() - 1.0).abs() < 0.02);
         assert!((k.gaussian() - 0.25).abs() < 0.01);
     }
@@ -252,14 +290,21 @@ mod tests {
         // A cylinder of radius 1 along y, seen from outside: a ridge across x.
         let k = at_centre(10, 0.3, |x, _| (1.0 - x * x).sqrt());
         assert!((k.k1 - 1.0).abs() < 0.02 && k.k2.abs() < 0.02, "{k:?}");
-        assert!(k.dir1.x.abs() > 0.99, "the curved direction is across the axis: {:?}", k.dir1);
+        assert!(
+            k.dir1.x.abs() > 0.99,
+            "the curved direction is across the axis: {:?}",
+            k.dir1
+        );
         assert!((k.shape_index() - 0.5).abs() < 0.02);
     }
 
     #[test]
     fn saddle_and_plane() {
         let k = at_centre(10, 0.2, |x, y| 0.5 * (x * x - y * y));
-        assert!((k.k1 - 1.0).abs() < 0.02 && (k.k2 + 1.0).abs() < 0.02, "{k:?}");
+        assert!(
+            (k.k1 - 1.0).abs() < 0.02 && (k.k2 + 1.0).abs() < 0.02,
+            "{k:?}"
+        );
         assert!(k.shape_index().abs() < 0.02);
         let k = at_centre(5, 1.0, |_, _| 0.0);
         assert!(k.k1.abs() < 1e-5 && k.k2.abs() < 1e-5 && k.fitted);
@@ -270,14 +315,20 @@ mod tests {
         // A sphere cap off its apex: the vertex normal estimate is still good, but the fit
         // must not depend on it being exact.
         let k = at_centre(10, 0.3, |x, y| (4.0 - (x + 0.6).powi(2) - y * y).sqrt());
-        assert!((k.k1 - 0.5).abs() < 0.02 && (k.k2 - 0.5).abs() < 0.02, "{k:?}");
+        assert!(
+            (k.k1 - 0.5).abs() < 0.02 && (k.k2 - 0.5).abs() < 0.02,
+            "{k:?}"
+        );
     }
 
     #[test]
     fn units_do_not_matter_beyond_scaling() {
         let metres = at_centre(8, 0.3, |x, y| (4.0 - x * x - y * y).sqrt());
         let millimetres = at_centre(8, 300.0, |x, y| (4.0e6 - x * x - y * y).sqrt());
-        assert!((metres.k1 - 1000.0 * millimetres.k1).abs() < 1e-3, "{metres:?} {millimetres:?}");
+        assert!(
+            (metres.k1 - 1000.0 * millimetres.k1).abs() < 1e-3,
+            "{metres:?} {millimetres:?}"
+        );
     }
 
     #[test]

@@ -17,40 +17,73 @@ pub enum MeshError {
         "vertex {vertex} has a non-finite coordinate ({x}, {y}, {z}); \
          {count} vertices in all are NaN or infinite"
     )]
-    NonFiniteVertex { vertex: usize, x: f32, y: f32, z: f32, count: usize },
+    NonFiniteVertex {
+        vertex: usize,
+        x: f32,
+        y: f32,
+        z: f32,
+        count: usize,
+    },
 
     #[error("{what} has {got} entries but {expected} were expected")]
-    LengthMismatch { what: &'static str, got: usize, expected: usize },
+    LengthMismatch {
+        what: &'static str,
+        got: usize,
+        expected: usize,
+    },
 
     #[error("{what} must be non-negative, but entry {index} is {value}")]
-    NegativeValue { what: &'static str, index: usize, value: i64 },
+    NegativeValue {
+        what: &'static str,
+        index: usize,
+        value: i64,
+    },
 
     #[error(
         "polygon {polygon} uses corners {start}..{end} but the mesh has only {corner_count} corners"
     )]
-    CornersOutOfRange { polygon: usize, start: u64, end: u64, corner_count: usize },
+    CornersOutOfRange {
+        polygon: usize,
+        start: u64,
+        end: u64,
+        corner_count: usize,
+    },
 
     #[error("polygon {polygon} has {corners} corners; a face needs at least 3")]
     TooFewCorners { polygon: usize, corners: u32 },
 
     #[error("polygon {polygon} refers to vertex {vertex} but the mesh has {vertex_count} vertices")]
-    VertexOutOfRange { polygon: usize, vertex: i64, vertex_count: usize },
+    VertexOutOfRange {
+        polygon: usize,
+        vertex: i64,
+        vertex_count: usize,
+    },
 
-    #[error("polygon {polygon} uses vertex {vertex} more than once; a face needs 3 distinct vertices")]
+    #[error(
+        "polygon {polygon} uses vertex {vertex} more than once; a face needs 3 distinct vertices"
+    )]
     RepeatedVertex { polygon: usize, vertex: u32 },
 
     #[error("UV of corner {corner} is not finite ({u}, {v})")]
     NonFiniteUv { corner: usize, u: f32, v: f32 },
 
     #[error("the mesh has {count} {what}, more than fidmark's limit of {limit}")]
-    TooLarge { what: &'static str, count: usize, limit: usize },
+    TooLarge {
+        what: &'static str,
+        count: usize,
+        limit: usize,
+    },
 }
 
 /// Why a mesh file could not be read or written.
 #[derive(Debug, Error)]
 pub enum FileError {
     #[error("cannot {action} {path}: {source}")]
-    Io { action: &'static str, path: PathBuf, source: std::io::Error },
+    Io {
+        action: &'static str,
+        path: PathBuf,
+        source: std::io::Error,
+    },
 
     #[error("{path} is empty")]
     Empty { path: PathBuf },
@@ -59,7 +92,11 @@ pub enum FileError {
     UnsupportedFormat { path: PathBuf },
 
     #[error("{path}, line {line}: {message}")]
-    Obj { path: PathBuf, line: usize, message: String },
+    Obj {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
 
     #[error("{path}: {message}")]
     Ply { path: PathBuf, message: String },

@@ -57,7 +57,11 @@ impl MeshInfo {
 
 /// Smallest and largest corner of the points' axis-aligned box.
 pub(crate) fn bounding_box(points: &[Vec3]) -> (Vec3, Vec3) {
-    points.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &p| (lo.min(p), hi.max(p)))
+    points
+        .iter()
+        .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &p| {
+            (lo.min(p), hi.max(p))
+        })
 }
 
 /// Mean length of the polygons' own edges (not the triangulation's diagonals).
@@ -75,6 +79,9 @@ fn mean_edge_length(mesh: &Mesh) -> f32 {
     edges.sort_unstable();
     edges.dedup();
     let p = mesh.positions();
-    let total: f64 = edges.iter().map(|&(a, b)| p[a as usize].distance(p[b as usize]) as f64).sum();
+    let total: f64 = edges
+        .iter()
+        .map(|&(a, b)| p[a as usize].distance(p[b as usize]) as f64)
+        .sum();
     (total / edges.len().max(1) as f64) as f32
 }

@@ -96,7 +96,11 @@ fn to_unsigned(what: &'static str, values: &[i64]) -> Result<Vec<u32>, MeshError
                 if value < 0 {
                     MeshError::NegativeValue { what, index, value }
                 } else {
-                    MeshError::TooLarge { what, count: value as usize, limit: INDEX_LIMIT }
+                    MeshError::TooLarge {
+                        what,
+                        count: value as usize,
+                        limit: INDEX_LIMIT,
+                    }
                 }
             })
         })
@@ -158,7 +162,14 @@ impl Mesh {
             .iter()
             .map(|c| c.map(|corner| polygons.corner_vert[corner as usize]))
             .collect();
-        Ok(Self { positions, polygons, corner_uvs, triangles, triangle_corners, triangle_polygon })
+        Ok(Self {
+            positions,
+            polygons,
+            corner_uvs,
+            triangles,
+            triangle_corners,
+            triangle_polygon,
+        })
     }
 
     /// A mesh made of triangles only.
@@ -225,7 +236,13 @@ fn check_positions(positions: &[Vec3]) -> Result<(), MeshError> {
     if let Some(vertex) = positions.iter().position(|p| !p.is_finite()) {
         let p = positions[vertex];
         let count = positions.iter().filter(|p| !p.is_finite()).count();
-        return Err(MeshError::NonFiniteVertex { vertex, x: p.x, y: p.y, z: p.z, count });
+        return Err(MeshError::NonFiniteVertex {
+            vertex,
+            x: p.x,
+            y: p.y,
+            z: p.z,
+            count,
+        });
     }
     Ok(())
 }
@@ -242,7 +259,11 @@ fn check_polygons(polygons: &Polygons, vertex_count: usize) -> Result<(), MeshEr
         });
     }
     let corner_count = polygons.corner_vert.len();
-    for (polygon, (&start, &total)) in polygons.loop_start.iter().zip(&polygons.loop_total).enumerate()
+    for (polygon, (&start, &total)) in polygons
+        .loop_start
+        .iter()
+        .zip(&polygons.loop_total)
+        .enumerate()
     {
         let end = start as u64 + total as u64;
         if end > corner_count as u64 {
@@ -254,11 +275,18 @@ fn check_polygons(polygons: &Polygons, vertex_count: usize) -> Result<(), MeshEr
             });
         }
         if total < 3 {
-            return Err(MeshError::TooFewCorners { polygon, corners: total });
+            return Err(MeshError::TooFewCorners {
+                polygon,
+                corners: total,
+            });
         }
         let vertices = polygons.vertices(polygon);
         if let Some(&vertex) = vertices.iter().find(|&&v| v as usize >= vertex_count) {
-            return Err(MeshError::VertexOutOfRange { polygon, vertex: vertex as i64, vertex_count });
+            return Err(MeshError::VertexOutOfRange {
+                polygon,
+                vertex: vertex as i64,
+                vertex_count,
+            });
         }
         if let Some(vertex) = first_repeat(vertices) {
             return Err(MeshError::RepeatedVertex { polygon, vertex });
@@ -268,8 +296,22 @@ fn check_polygons(polygons: &Polygons, vertex_count: usize) -> Result<(), MeshEr
 }
 
 /// The first vertex that occurs twice in a polygon. Polygons are short, so a quadratic scan
-/// beats hashing.
+/// beats sorting; a long one (a hostile file can hold a 100k-gon) is sorted instead.
 fn first_repeat(vertices: &[u32]) -> Option<u32> {
+    if vertices.len() > 64 {
+        let mut sorted = vertices.to_vec();
+        sorted.sort_unstable();
+        let mut repeated: Vec<u32> = sorted
+            .windows(2)
+            .filter(|w| w[0] == w[1])
+            .map(|w| w[0])
+            .collect();
+        repeated.dedup();
+        return vertices
+            .iter()
+            .copied()
+            .find(|v| repeated.binary_search(v).is_ok());
+    }
     vertices
         .iter()
         .enumerate()
@@ -279,10 +321,18 @@ fn first_repeat(vertices: &[u32]) -> Option<u32> {
 
 fn check_uvs(uvs: &[Vec2], corner_count: usize) -> Result<(), MeshError> {
     if uvs.len() != corner_count {
-        return Err(MeshError::LengthMismatch { what: "UVs", got: uvs.len(), expected: corner_count });
+        return Err(MeshError::LengthMismatch {
+            what: "UVs",
+            got: uvs.len(),
+            expected: corner_count,
+        });
     }
     match uvs.iter().position(|uv| !uv.is_finite()) {
-        Some(corner) => Err(MeshError::NonFiniteUv { corner, u: uvs[corner].x, v: uvs[corner].y }),
+        Some(corner) => Err(MeshError::NonFiniteUv {
+            corner,
+            u: uvs[corner].x,
+            v: uvs[corner].y,
+        }),
         None => Ok(()),
     }
 }
@@ -294,8 +344,11 @@ fn triangulate(positions: &[Vec3], polygons: &Polygons) -> (Vec<[u32; 3]>, Vec<u
     let mut owner = Vec::with_capacity(triangle_count);
     for p in 0..polygons.len() {
         let first = polygons.loop_start[p];
-        let points: Vec<Vec3> =
-            polygons.vertices(p).iter().map(|&v| positions[v as usize]).collect();
+        let points: Vec<Vec3> = polygons
+            .vertices(p)
+            .iter()
+            .map(|&v| positions[v as usize])
+            .collect();
         for local in triangulate_polygon(&points) {
             corners.push(local.map(|i| first + i));
             owner.push(p as u32);
@@ -315,8 +368,11 @@ fn split_twin_quads_the_other_way(polygons: &Polygons, corners: &mut [[u32; 3]],
         v.sort_unstable();
         v
     };
-    let mut keyed: Vec<([u32; 3], u32)> =
-        corners.iter().enumerate().map(|(t, c)| (vertex_set(c), t as u32)).collect();
+    let mut keyed: Vec<([u32; 3], u32)> = corners
+        .iter()
+        .enumerate()
+        .map(|(t, c)| (vertex_set(c), t as u32))
+        .collect();
     keyed.sort_unstable();
     let mut twins: Vec<u32> = keyed
         .windows(2)
@@ -332,7 +388,11 @@ fn split_twin_quads_the_other_way(polygons: &Polygons, corners: &mut [[u32; 3]],
         let at = owner.partition_point(|&o| o < p);
         let [a, b] = [&corners[at], &corners[at + 1]].map(|c| c.map(|corner| corner - first));
         let along_02 = a.contains(&0) && a.contains(&2) && b.contains(&0) && b.contains(&2);
-        let other: [[u32; 3]; 2] = if along_02 { [[1, 2, 3], [1, 3, 0]] } else { [[0, 1, 2], [0, 2, 3]] };
+        let other: [[u32; 3]; 2] = if along_02 {
+            [[1, 2, 3], [1, 3, 0]]
+        } else {
+            [[0, 1, 2], [0, 2, 3]]
+        };
         corners[at] = other[0].map(|i| first + i);
         corners[at + 1] = other[1].map(|i| first + i);
     }
@@ -362,33 +422,58 @@ fn split_quad(points: &[Vec3]) -> Vec<[u32; 3]> {
         })
     };
     let shorter_02 = points[0].distance_squared(points[2]) <= points[1].distance_squared(points[3]);
-    let (short, long) = if shorter_02 { (ALONG_02, ALONG_13) } else { (ALONG_13, ALONG_02) };
-    if faces_forward(&short) || !faces_forward(&long) { short.to_vec() } else { long.to_vec() }
+    let (short, long) = if shorter_02 {
+        (ALONG_02, ALONG_13)
+    } else {
+        (ALONG_13, ALONG_02)
+    };
+    if faces_forward(&short) || !faces_forward(&long) {
+        short.to_vec()
+    } else {
+        long.to_vec()
+    }
 }
 
-/// Ear clipping in the polygon's best-fit plane, so concave n-gons come out right. O(n^2),
-/// fine for the handful of n-gons a scan has. A polygon too degenerate to have a proper ear
-/// still yields n - 2 triangles: the best remaining corner is clipped anyway.
+/// Ear clipping in the polygon's best-fit plane, so concave n-gons come out right. O(n^2)
+/// for the n-gons a scan or a Blender model has. A polygon too degenerate to have a proper
+/// ear still yields n - 2 triangles: the best remaining corner is clipped anyway.
+///
+/// A self-intersecting or otherwise hostile polygon can make the ear search cubic (a random
+/// 8000-gon took seconds, a 100k-gon would take hours), so the search has a budget of point
+/// tests: once spent, the rest of the polygon is fanned from its most convex corner in linear
+/// time. Ordinary polygons never come near the budget; a convex one reaches it past about
+/// 11,000 corners, and fanning it is then exact.
 fn ear_clip(points: &[Vec3]) -> Vec<[u32; 3]> {
     let normal = newell_normal(points);
     let (u, v) = normal.normalize_or(Vec3::Z).any_orthonormal_pair();
-    let flat: Vec<Vec2> = points.iter().map(|p| Vec2::new(p.dot(u), p.dot(v))).collect();
+    let flat: Vec<Vec2> = points
+        .iter()
+        .map(|p| Vec2::new(p.dot(u), p.dot(v)))
+        .collect();
     let mut remaining: Vec<u32> = (0..points.len() as u32).collect();
     let mut triangles = Vec::with_capacity(points.len() - 2);
+    let mut budget = EAR_SEARCH_BUDGET;
     while remaining.len() > 3 {
         let n = remaining.len();
         let corner_at = |i: usize| {
-            [remaining[(i + n - 1) % n], remaining[i], remaining[(i + 1) % n]]
+            [
+                remaining[(i + n - 1) % n],
+                remaining[i],
+                remaining[(i + 1) % n],
+            ]
         };
-        let is_ear = |i: usize| {
-            let [a, b, c] = corner_at(i).map(|k| flat[k as usize]);
-            cross2(b - a, c - b) > 0.0
-                && remaining
-                    .iter()
-                    .filter(|k| !corner_at(i).contains(k))
-                    .all(|&k| !inside_triangle(flat[k as usize], a, b, c))
-        };
-        let ear = (0..n).find(|&i| is_ear(i)).unwrap_or_else(|| most_convex(&flat, &remaining));
+        let mut ear = None;
+        for i in 0..n {
+            if budget == 0 {
+                fan(&flat, &remaining, &mut triangles);
+                return triangles;
+            }
+            if is_ear(&flat, &remaining, corner_at(i), &mut budget) {
+                ear = Some(i);
+                break;
+            }
+        }
+        let ear = ear.unwrap_or_else(|| most_convex(&flat, &remaining));
         triangles.push(corner_at(ear));
         remaining.remove(ear);
     }
@@ -396,20 +481,59 @@ fn ear_clip(points: &[Vec3]) -> Vec<[u32; 3]> {
     triangles
 }
 
+/// A corner is an ear when it turns the polygon's way and no other remaining corner lies in
+/// its triangle. Each point test is paid from `budget`.
+fn is_ear(flat: &[Vec2], remaining: &[u32], corner: [u32; 3], budget: &mut usize) -> bool {
+    *budget = budget.saturating_sub(1);
+    let [a, b, c] = corner.map(|k| flat[k as usize]);
+    if cross2(b - a, c - b) <= 0.0 {
+        return false;
+    }
+    for &k in remaining {
+        if corner.contains(&k) {
+            continue;
+        }
+        *budget = budget.saturating_sub(1);
+        if inside_triangle(flat[k as usize], a, b, c) {
+            return false;
+        }
+    }
+    true
+}
+
+/// Point tests the ear search of one polygon may make (about a tenth of a second).
+const EAR_SEARCH_BUDGET: usize = 1 << 26;
+
+/// The remaining polygon as a fan from its most convex corner, in the polygon's order.
+fn fan(flat: &[Vec2], remaining: &[u32], triangles: &mut Vec<[u32; 3]>) {
+    let n = remaining.len();
+    let apex = most_convex(flat, remaining);
+    let at = |j: usize| remaining[(apex + j) % n];
+    triangles.extend((1..n - 1).map(|j| [at(0), at(j), at(j + 1)]));
+}
+
 fn most_convex(flat: &[Vec2], remaining: &[u32]) -> usize {
     let n = remaining.len();
     let turn = |i: usize| {
-        let [a, b, c] =
-            [remaining[(i + n - 1) % n], remaining[i], remaining[(i + 1) % n]].map(|k| flat[k as usize]);
+        let [a, b, c] = [
+            remaining[(i + n - 1) % n],
+            remaining[i],
+            remaining[(i + 1) % n],
+        ]
+        .map(|k| flat[k as usize]);
         cross2(b - a, c - b)
     };
-    (0..n).max_by(|&i, &j| turn(i).total_cmp(&turn(j))).unwrap_or(0)
+    (0..n)
+        .max_by(|&i, &j| turn(i).total_cmp(&turn(j)))
+        .unwrap_or(0)
 }
 
 /// Newell's normal: robust for non-planar and concave polygons; its length is twice the area.
 pub(crate) fn newell_normal(points: &[Vec3]) -> Vec3 {
     let n = points.len();
-    (0..n).fold(Vec3::ZERO, |acc, i| acc + points[i].cross(points[(i + 1) % n]))
+    (0..n).fold(Vec3::ZERO, |acc, i| {
+        acc + points[i].cross(points[(i + 1) % n])
+    })
 }
 
 fn cross2(a: Vec2, b: Vec2) -> f32 {
@@ -430,8 +554,8 @@ mod tests {
 
     #[test]
     fn quads_become_two_triangles_that_remember_their_polygon() {
-        let mesh = Mesh::from_polygons(square(), Polygons::from_lists([[0u32, 1, 2, 3]]), None)
-            .unwrap();
+        let mesh =
+            Mesh::from_polygons(square(), Polygons::from_lists([[0u32, 1, 2, 3]]), None).unwrap();
         assert_eq!(mesh.triangle_count(), 2);
         assert_eq!(mesh.triangle_polygon(), &[0, 0]);
         let used: std::collections::BTreeSet<u32> =
@@ -443,8 +567,11 @@ mod tests {
     fn concave_quad_is_split_through_its_reflex_corner() {
         // A dart: corner 2 points inward, so only the diagonal 0-2 lies inside, even though
         // 1-3 is shorter.
-        let arrow = [(0., 0.), (2., -0.5), (1.9, 0.), (2., 0.5)].map(|(x, y)| Vec3::new(x, y, 0.0)).to_vec();
-        let mesh = Mesh::from_polygons(arrow, Polygons::from_lists([[0u32, 1, 2, 3]]), None).unwrap();
+        let arrow = [(0., 0.), (2., -0.5), (1.9, 0.), (2., 0.5)]
+            .map(|(x, y)| Vec3::new(x, y, 0.0))
+            .to_vec();
+        let mesh =
+            Mesh::from_polygons(arrow, Polygons::from_lists([[0u32, 1, 2, 3]]), None).unwrap();
         for t in 0..2 {
             let [a, b, c] = mesh.triangle_points(t);
             assert!((b - a).cross(c - a).z > 0.0, "triangle {t} faces backwards");
@@ -455,13 +582,23 @@ mod tests {
     fn quads_folded_around_a_valence_two_vertex_make_no_twin_triangles() {
         // Vertex 1 has only the two quads around it, and 0-2 is each quad's shorter
         // diagonal; cutting both along it would give triangle 0-1-2 twice.
-        let points = [(0., 0., 0.), (0.25, 0., 0.3), (0.5, 0., 0.), (0.25, -2., 0.), (0.25, 2., 0.)]
-            .map(|(x, y, z)| Vec3::new(x, y, z))
-            .to_vec();
+        let points = [
+            (0., 0., 0.),
+            (0.25, 0., 0.3),
+            (0.5, 0., 0.),
+            (0.25, -2., 0.),
+            (0.25, 2., 0.),
+        ]
+        .map(|(x, y, z)| Vec3::new(x, y, z))
+        .to_vec();
         let quads = Polygons::from_lists([[0u32, 3, 2, 1], [0, 1, 2, 4]]);
         let mesh = Mesh::from_polygons(points, quads, None).unwrap();
         let topology = crate::topology::Topology::new(5, mesh.triangles());
-        assert!(topology.non_manifold_edges().is_empty(), "{:?}", mesh.triangles());
+        assert!(
+            topology.non_manifold_edges().is_empty(),
+            "{:?}",
+            mesh.triangles()
+        );
     }
 
     #[test]
@@ -479,15 +616,27 @@ mod tests {
                 0.5 * (b - a).cross(c - a).z
             })
             .sum();
-        assert!((area - 3.0).abs() < 1e-5, "triangles cover {area}, the L covers 3");
+        assert!(
+            (area - 3.0).abs() < 1e-5,
+            "triangles cover {area}, the L covers 3"
+        );
     }
 
     #[test]
     fn errors_name_the_offending_polygon_and_vertex() {
         let err = Mesh::from_triangles(square(), &[[0, 1, 9]]).unwrap_err();
-        assert_eq!(err.to_string(), "polygon 0 refers to vertex 9 but the mesh has 4 vertices");
+        assert_eq!(
+            err.to_string(),
+            "polygon 0 refers to vertex 9 but the mesh has 4 vertices"
+        );
         let err = Mesh::from_triangles(square(), &[[0, 1, 2], [1, 1, 2]]).unwrap_err();
-        assert!(matches!(err, MeshError::RepeatedVertex { polygon: 1, vertex: 1 }));
+        assert!(matches!(
+            err,
+            MeshError::RepeatedVertex {
+                polygon: 1,
+                vertex: 1
+            }
+        ));
         let err = Mesh::from_triangles(vec![Vec3::ZERO], &[]).unwrap_err();
         assert_eq!(err, MeshError::NoFaces);
         let err = Mesh::from_triangles(vec![], &[]).unwrap_err();
@@ -495,21 +644,122 @@ mod tests {
         let mut nan = square();
         nan[2].y = f32::NAN;
         let err = Mesh::from_triangles(nan, &[[0, 1, 2]]).unwrap_err();
-        assert!(matches!(err, MeshError::NonFiniteVertex { vertex: 2, count: 1, .. }));
+        assert!(matches!(
+            err,
+            MeshError::NonFiniteVertex {
+                vertex: 2,
+                count: 1,
+                ..
+            }
+        ));
     }
 
     #[test]
     fn signed_input_is_refused_where_negative() {
         let err = Polygons::from_signed(&[0], &[3], &[0, -1, 2], 4).unwrap_err();
-        assert!(matches!(err, MeshError::VertexOutOfRange { polygon: 0, vertex: -1, .. }));
+        assert!(matches!(
+            err,
+            MeshError::VertexOutOfRange {
+                polygon: 0,
+                vertex: -1,
+                ..
+            }
+        ));
         let err = Polygons::from_signed(&[0, -3], &[3, 3], &[0, 1, 2], 4).unwrap_err();
-        assert!(matches!(err, MeshError::NegativeValue { what: "loop_start", index: 1, .. }));
+        assert!(matches!(
+            err,
+            MeshError::NegativeValue {
+                what: "loop_start",
+                index: 1,
+                ..
+            }
+        ));
+    }
+
+    /// Corners scattered at random (xorshift), so the polygon crosses itself everywhere.
+    fn scattered(n: usize) -> Vec<Vec3> {
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        (0..n).map(|_| Vec3::new(next(), next(), 0.0)).collect()
+    }
+
+    #[test]
+    fn huge_self_intersecting_polygon_is_triangulated_in_bounded_time() {
+        // Almost no corner of such a polygon is an ear, so the plain ear search was cubic:
+        // a random 8000-gon took 8 s, so a 20000-gon about two minutes.
+        let n = 20_000;
+        let started = std::time::Instant::now();
+        let corners: Vec<u32> = (0..n as u32).collect();
+        let mesh =
+            Mesh::from_polygons(scattered(n), Polygons::from_lists([corners]), None).unwrap();
+        assert_eq!(mesh.triangle_count(), n - 2);
+        for t in mesh.triangles() {
+            assert!(t[0] != t[1] && t[1] != t[2] && t[0] != t[2], "{t:?}");
+        }
+        let mut used: Vec<u32> = mesh.triangles().iter().flatten().copied().collect();
+        used.sort_unstable();
+        used.dedup();
+        assert_eq!(used.len(), n, "every corner is in some triangle");
+        let seconds = started.elapsed().as_secs_f64();
+        assert!(seconds < 30.0, "took {seconds:.1} s");
+    }
+
+    #[test]
+    fn huge_convex_polygon_is_still_cut_inside_its_outline() {
+        // Past the search budget the rest is fanned from a convex corner: exact for a convex
+        // polygon, so the triangles cover the disc once.
+        let n = 20_000;
+        let circle: Vec<Vec3> = (0..n)
+            .map(|i| {
+                let a = std::f32::consts::TAU * i as f32 / n as f32;
+                Vec3::new(a.cos(), a.sin(), 0.0)
+            })
+            .collect();
+        let corners: Vec<u32> = (0..n as u32).collect();
+        let mesh = Mesh::from_polygons(circle, Polygons::from_lists([corners]), None).unwrap();
+        assert_eq!(mesh.triangle_count(), n - 2);
+        let mut area = 0.0f64;
+        for t in 0..mesh.triangle_count() {
+            let [a, b, c] = mesh.triangle_points(t);
+            let twice = (b - a).cross(c - a).z;
+            // f32 noise aside (neighbouring corners are 3e-4 apart on the unit circle).
+            assert!(twice > -1e-9, "triangle {t} faces backwards ({twice})");
+            area += 0.5 * twice as f64;
+        }
+        assert!((area - std::f64::consts::PI).abs() < 1e-3, "area {area}");
+    }
+
+    #[test]
+    fn repeated_vertex_of_a_long_polygon_is_the_first_one() {
+        let mut corners: Vec<u32> = (0..1000).collect();
+        corners[900] = 700;
+        corners[950] = 5;
+        let err = Mesh::from_polygons(scattered(1000), Polygons::from_lists([corners]), None)
+            .unwrap_err();
+        assert!(
+            matches!(
+                err,
+                MeshError::RepeatedVertex {
+                    polygon: 0,
+                    vertex: 5
+                }
+            ),
+            "{err}"
+        );
     }
 
     #[test]
     fn polygon_runs_past_the_corner_array() {
-        let polygons =
-            Polygons { loop_start: vec![0, 2], loop_total: vec![3, 3], corner_vert: vec![0, 1, 2, 3] };
+        let polygons = Polygons {
+            loop_start: vec![0, 2],
+            loop_total: vec![3, 3],
+            corner_vert: vec![0, 1, 2, 3],
+        };
         let err = Mesh::from_polygons(square(), polygons, None).unwrap_err();
         assert_eq!(
             err.to_string(),

@@ -102,7 +102,11 @@ impl<'a> Surface<'a> {
                 let [a, b, c] = self.corners(t);
                 let barycentric = closest_on_triangle(p, a, b, c);
                 let position = a * barycentric[0] + b * barycentric[1] + c * barycentric[2];
-                let point = SurfacePoint { triangle: t, barycentric, position };
+                let point = SurfacePoint {
+                    triangle: t,
+                    barycentric,
+                    position,
+                };
                 (position.distance_squared(p), point)
             })
             .min_by(|x, y| x.0.total_cmp(&y.0))
@@ -132,7 +136,11 @@ impl<'a> Surface<'a> {
                 let [a, b, c] = self.corners(t);
                 let (s, barycentric) = line_triangle(origin, direction, a, b, c)?;
                 let position = origin + direction * s;
-                let point = SurfacePoint { triangle: t, barycentric, position };
+                let point = SurfacePoint {
+                    triangle: t,
+                    barycentric,
+                    position,
+                };
                 (s.abs() <= reach).then_some((s.abs(), point))
             })
             .min_by(|x, y| x.0.total_cmp(&y.0))

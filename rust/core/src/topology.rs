@@ -63,9 +63,19 @@ impl Topology {
         let (edges, edge_faces, face_edges) = build_edges(triangles);
         let vertex_faces = Rows::from_pairs(
             vertex_count,
-            triangles.iter().enumerate().flat_map(|(f, t)| t.map(|v| (v, f as u32))),
+            triangles
+                .iter()
+                .enumerate()
+                .flat_map(|(f, t)| t.map(|v| (v, f as u32))),
         );
-        Self { vertex_count, triangles: triangles.to_vec(), edges, edge_faces, face_edges, vertex_faces }
+        Self {
+            vertex_count,
+            triangles: triangles.to_vec(),
+            edges,
+            edge_faces,
+            face_edges,
+            vertex_faces,
+        }
     }
 
     pub fn vertex_count(&self) -> usize {
@@ -98,12 +108,16 @@ impl Topology {
 
     /// Vertices no triangle uses.
     pub fn unreferenced_vertices(&self) -> Vec<u32> {
-        (0..self.vertex_count as u32).filter(|&v| self.vertex_faces(v as usize).is_empty()).collect()
+        (0..self.vertex_count as u32)
+            .filter(|&v| self.vertex_faces(v as usize).is_empty())
+            .collect()
     }
 
     /// Edges shared by more than two triangles.
     pub fn non_manifold_edges(&self) -> Vec<u32> {
-        (0..self.edges.len() as u32).filter(|&e| self.edge_faces(e as usize).len() > 2).collect()
+        (0..self.edges.len() as u32)
+            .filter(|&e| self.edge_faces(e as usize).len() > 2)
+            .collect()
     }
 
     /// Vertices whose triangles form more than one fan (bowties, "pyramids" of hair). Fans
@@ -117,19 +131,30 @@ impl Topology {
     }
 
     /// Number of edge-connected fans of triangles around vertex `v`.
+    ///
+    /// Each edge at `v` joins all its faces once. A vertex's faces are in ascending order
+    /// (`Rows::from_pairs` keeps the triangles' order), so a face's place among them is a
+    /// search, not a scan: a vertex of a hostile mesh can have a million faces, or a million
+    /// faces on one of its edges, and this stays O(d log d) in its face count d.
     pub fn fan_count(&self, v: u32) -> usize {
         let faces = self.vertex_faces(v as usize);
         if faces.len() < 2 {
             return faces.len();
         }
+        let mut edges: Vec<u32> = faces
+            .iter()
+            .flat_map(|&f| self.edges_at_vertex(f as usize, v))
+            .collect();
+        edges.sort_unstable();
+        edges.dedup();
+        // Every face on an edge at `v` has `v`, so it is among `faces`.
+        let local = |g: u32| faces.partition_point(|&h| h < g);
         let mut fans = DisjointSets::new(faces.len());
-        for (i, &f) in faces.iter().enumerate() {
-            for e in self.edges_at_vertex(f as usize, v) {
-                for &g in self.edge_faces(e as usize) {
-                    if let Some(j) = faces.iter().position(|&h| h == g) {
-                        fans.union(i, j);
-                    }
-                }
+        for e in edges {
+            let around = self.edge_faces(e as usize);
+            let first = local(around[0]);
+            for &g in &around[1..] {
+                fans.union(first, local(g));
             }
         }
         fans.count()
@@ -138,7 +163,10 @@ impl Topology {
     /// The two edges of triangle `face` that meet at vertex `v`.
     fn edges_at_vertex(&self, face: usize, v: u32) -> [u32; 2] {
         let t = self.triangles[face];
-        let k = t.iter().position(|&w| w == v).expect("vertex belongs to its face");
+        let k = t
+            .iter()
+            .position(|&w| w == v)
+            .expect("vertex belongs to its face");
         let sides = self.face_edges[face];
         // Side k leaves corner k, side k - 1 arrives at it.
         [sides[k], sides[(k + 2) % 3]]
@@ -167,11 +195,17 @@ impl Topology {
             .collect();
         let outgoing = Rows::from_pairs(
             self.vertex_count,
-            boundary.iter().enumerate().map(|(i, &[a, _])| (a, i as u32)),
+            boundary
+                .iter()
+                .enumerate()
+                .map(|(i, &[a, _])| (a, i as u32)),
         );
         let incoming = Rows::from_pairs(
             self.vertex_count,
-            boundary.iter().enumerate().map(|(i, &[_, b])| (b, i as u32)),
+            boundary
+                .iter()
+                .enumerate()
+                .map(|(i, &[_, b])| (b, i as u32)),
         );
         let mut used = vec![false; boundary.len()];
         let mut loops = Vec::new();
@@ -183,7 +217,10 @@ impl Topology {
             let mut at = boundary[start][1];
             used[start] = true;
             loop {
-                let next_forward = outgoing.row(at as usize).iter().find(|&&i| !used[i as usize]);
+                let next_forward = outgoing
+                    .row(at as usize)
+                    .iter()
+                    .find(|&&i| !used[i as usize]);
                 let next = next_forward
                     .map(|&i| (i, boundary[i as usize][1]))
                     .or_else(|| {
@@ -213,7 +250,10 @@ impl Topology {
     /// A boundary edge as its face traverses it.
     fn oriented_boundary_edge(&self, edge: usize) -> [u32; 2] {
         let face = self.edge_faces(edge)[0] as usize;
-        let side = self.face_edges[face].iter().position(|&e| e as usize == edge).expect("edge of face");
+        let side = self.face_edges[face]
+            .iter()
+            .position(|&e| e as usize == edge)
+            .expect("edge of face");
         let t = self.triangles[face];
         [t[side], t[(side + 1) % 3]]
     }
@@ -296,7 +336,11 @@ struct DisjointSets {
 
 impl DisjointSets {
     fn new(n: usize) -> Self {
-        Self { parent: (0..n).collect(), size: vec![1; n], sets: n }
+        Self {
+            parent: (0..n).collect(),
+            size: vec![1; n],
+            sets: n,
+        }
     }
 
     fn find(&mut self, mut i: usize) -> usize {
@@ -359,7 +403,10 @@ mod tests {
         let fin = [[0, 1, 2], [1, 0, 3], [0, 1, 4]];
         let topo = Topology::new(5, &fin);
         assert_eq!(topo.non_manifold_edges().len(), 1);
-        assert!(topo.non_manifold_vertices().is_empty(), "edge vertices are not counted twice");
+        assert!(
+            topo.non_manifold_vertices().is_empty(),
+            "edge vertices are not counted twice"
+        );
     }
 
     #[test]
@@ -376,6 +423,27 @@ mod tests {
         // either way every boundary edge is used exactly once.
         let used: usize = topo.boundary_loops().iter().map(|l| l.len()).sum();
         assert_eq!(used, 6);
+    }
+
+    #[test]
+    fn fans_of_a_vertex_with_a_huge_valence_are_counted_quickly() {
+        // Scanning a vertex's faces for each neighbour was quadratic in its valence: a fan of
+        // 40k triangles took 2 s, so 400k would take minutes, and so would a "book" of faces
+        // on one of its edges.
+        let n = 400_000u32;
+        let started = std::time::Instant::now();
+        let mut fan: Vec<[u32; 3]> = (0..n).map(|i| [0, i + 1, i + 2]).collect();
+        // A second fan at vertex 0, joined to nothing: a bowtie.
+        fan.extend((0..1000).map(|i| [0, n + 3 + i, n + 4 + i]));
+        let topo = Topology::new(n as usize + 1004, &fan);
+        assert_eq!(topo.fan_count(0), 2);
+        assert_eq!(topo.non_manifold_vertices(), vec![0]);
+        let book: Vec<[u32; 3]> = (0..n).map(|i| [0, 1, i + 2]).collect();
+        let topo = Topology::new(n as usize + 2, &book);
+        assert_eq!(topo.fan_count(0), 1);
+        assert_eq!(topo.non_manifold_edges().len(), 1);
+        let seconds = started.elapsed().as_secs_f64();
+        assert!(seconds < 30.0, "took {seconds:.1} s");
     }
 
     #[test]

@@ -139,7 +139,8 @@ fn run(spoil: Spoil, seed: u64, actors: usize, poses: usize) {
             match landed(back, &reference.1) {
                 Ok(()) => good += usize::from(i > 0),
                 Err(why) => {
-                    let line = format!("actor {a}, {what}: {why}, {}", describe(found, reference.0));
+                    let line =
+                        format!("actor {a}, {what}: {why}, {}", describe(found, reference.0));
                     println!("{spoil:?} miss: {line}");
                     if found.success {
                         silent_failures.push(line);

@@ -2,11 +2,12 @@
 
 use std::path::Path;
 
-use fidmark_core::io::{read_mesh, write_mesh, Format, PlyEncoding};
+use fidmark_core::io::{Format, PlyEncoding, read_mesh, write_mesh};
 use fidmark_core::{MeshInfo, Topology};
 
 fn ict_neutral() -> Option<fidmark_core::Mesh> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/ict-facekit/neutral.obj");
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/ict-facekit/neutral.obj");
     if !path.exists() {
         eprintln!("skipped: ../shared/data/ict-facekit is absent");
         return None;
@@ -50,7 +51,9 @@ fn ply_and_obj_round_trips_are_identical() {
 fn every_boundary_edge_is_on_one_loop() {
     let Some(mesh) = ict_neutral() else { return };
     let topology = Topology::new(mesh.vertex_count(), mesh.triangles());
-    let boundary_edges = (0..topology.edges().len()).filter(|&e| topology.is_boundary_edge(e)).count();
+    let boundary_edges = (0..topology.edges().len())
+        .filter(|&e| topology.is_boundary_edge(e))
+        .count();
     let loops = topology.boundary_loops();
     let on_loops: usize = loops.iter().map(|l| l.len()).sum();
     assert_eq!(on_loops, boundary_edges);
@@ -71,7 +74,10 @@ fn nose_tip_is_a_cap_on_the_real_head() {
     let topology = Topology::new(mesh.vertex_count(), mesh.triangles());
     let k = fidmark_core::curvature::curvatures(mesh.positions(), &topology);
     let tip = k[landmark(30)];
-    assert!(tip.fitted && tip.shape_index() > 0.5 && tip.mean() > 0.0, "nose tip {tip:?}");
+    assert!(
+        tip.fitted && tip.shape_index() > 0.5 && tip.mean() > 0.0,
+        "nose tip {tip:?}"
+    );
     let root = k[landmark(27)];
     assert!(root.k2 < 0.0, "nasal root {root:?}");
 }

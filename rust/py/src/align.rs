@@ -117,11 +117,10 @@ pub fn align<'py>(
     if let Some(seed) = seed {
         params.seed = seed;
     }
-    let found = py
-        .detach(move || {
-            core_align::align(scan.points(), &template.target(region.as_deref())?, &params)
-        })
-        .map_err(align_error)?;
+    let found = crate::guard::detach(py, move || {
+        core_align::align(scan.points(), &template.target(region.as_deref())?, &params)
+    })?
+    .map_err(align_error)?;
 
     let result = pythonize::pythonize(py, &found.report())?.cast_into::<PyDict>()?;
     result.set_item(

@@ -33,14 +33,22 @@ fn inspect<'py>(
     Ok((array, kind, shape))
 }
 
-fn contiguous<'py>(py: Python<'py>, array: &Bound<'py, PyAny>, dtype: &str) -> PyResult<Bound<'py, PyAny>> {
+fn contiguous<'py>(
+    py: Python<'py>,
+    array: &Bound<'py, PyAny>,
+    dtype: &str,
+) -> PyResult<Bound<'py, PyAny>> {
     let kwargs = [("dtype", dtype)].into_py_dict(py)?;
     numpy(py)?.call_method("ascontiguousarray", (array,), Some(&kwargs))
 }
 
 /// An (N, W) array of numbers as float32 rows. An empty input gives no rows, so that the mesh
 /// check can say "the mesh has no vertices" instead of complaining about a shape.
-pub fn points<const W: usize>(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<[f32; W]>> {
+pub fn points<const W: usize>(
+    py: Python<'_>,
+    obj: &Bound<'_, PyAny>,
+    name: &str,
+) -> PyResult<Vec<[f32; W]>> {
     let (array, kind, shape) = inspect(py, obj, name)?;
     if shape.iter().product::<usize>() == 0 {
         return Ok(Vec::new());
@@ -53,12 +61,22 @@ pub fn points<const W: usize>(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str
     }
     let array = contiguous(py, &array, "float32")?;
     let array: PyReadonlyArray2<f32> = array.extract()?;
-    let flat = array.as_slice().map_err(|e| MeshError::new_err(e.to_string()))?;
-    Ok(flat.chunks_exact(W).map(|row| std::array::from_fn(|i| row[i])).collect())
+    let flat = array
+        .as_slice()
+        .map_err(|e| MeshError::new_err(e.to_string()))?;
+    Ok(flat
+        .chunks_exact(W)
+        .map(|row| std::array::from_fn(|i| row[i]))
+        .collect())
 }
 
 /// An integer array as int64, keeping its shape.
-fn integers(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str, ndim: usize) -> PyResult<(Vec<i64>, Vec<usize>)> {
+fn integers(
+    py: Python<'_>,
+    obj: &Bound<'_, PyAny>,
+    name: &str,
+    ndim: usize,
+) -> PyResult<(Vec<i64>, Vec<usize>)> {
     let (array, kind, shape) = inspect(py, obj, name)?;
     let empty = shape.iter().product::<usize>() == 0;
     if !empty && (!matches!(kind.as_str(), "i" | "u") || shape.len() != ndim) {
@@ -74,10 +92,14 @@ fn integers(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str, ndim: usize) -> 
     let array = contiguous(py, &array, "int64")?;
     let values = if ndim == 1 {
         let a: PyReadonlyArray1<i64> = array.extract()?;
-        a.as_slice().map_err(|e| MeshError::new_err(e.to_string()))?.to_vec()
+        a.as_slice()
+            .map_err(|e| MeshError::new_err(e.to_string()))?
+            .to_vec()
     } else {
         let a: PyReadonlyArray2<i64> = array.extract()?;
-        a.as_slice().map_err(|e| MeshError::new_err(e.to_string()))?.to_vec()
+        a.as_slice()
+            .map_err(|e| MeshError::new_err(e.to_string()))?
+            .to_vec()
     };
     Ok((values, shape))
 }
@@ -117,7 +139,9 @@ pub fn polygons(
         }
         (None, true) => {
             let (Some(loop_start), Some(corner_vert)) = (loop_start, corner_vert) else {
-                return Err(MeshError::new_err("Blender-style faces need both `loop_start` and `corner_vert`"));
+                return Err(MeshError::new_err(
+                    "Blender-style faces need both `loop_start` and `corner_vert`",
+                ));
             };
             let loop_start = integers(py, loop_start, "loop_start", 1)?.0;
             let corner_vert = integers(py, corner_vert, "corner_vert", 1)?.0;
@@ -125,24 +149,44 @@ pub fn polygons(
                 Some(totals) => integers(py, totals, "loop_total", 1)?.0,
                 None => totals_from_starts(&loop_start, corner_vert.len()),
             };
-            Ok(SignedPolygons { loop_start, loop_total, corner_vert })
+            Ok(SignedPolygons {
+                loop_start,
+                loop_total,
+                corner_vert,
+            })
         }
     }
 }
 
 /// Blender lays polygons out back to back, so each one's size is the gap to the next start.
 fn totals_from_starts(loop_start: &[i64], corner_count: usize) -> Vec<i64> {
-    let ends = loop_start.iter().skip(1).copied().chain(std::iter::once(corner_count as i64));
-    loop_start.iter().zip(ends).map(|(start, end)| end - start).collect()
+    let ends = loop_start
+        .iter()
+        .skip(1)
+        .copied()
+        .chain(std::iter::once(corner_count as i64));
+    loop_start
+        .iter()
+        .zip(ends)
+        .map(|(start, end)| end - start)
+        .collect()
 }
 
 fn shape_text(shape: &[usize]) -> String {
     let inner: Vec<String> = shape.iter().map(ToString::to_string).collect();
-    if shape.len() == 1 { format!("({},)", inner[0]) } else { format!("({})", inner.join(", ")) }
+    if shape.len() == 1 {
+        format!("({},)", inner[0])
+    } else {
+        format!("({})", inner.join(", "))
+    }
 }
 
 /// A flat slice as a (len / width, width) array.
-pub fn rows<'py, T: Element + Copy>(py: Python<'py>, flat: &[T], width: usize) -> PyResult<Bound<'py, PyArray2<T>>> {
+pub fn rows<'py, T: Element + Copy>(
+    py: Python<'py>,
+    flat: &[T],
+    width: usize,
+) -> PyResult<Bound<'py, PyArray2<T>>> {
     PyArray1::from_slice(py, flat).reshape([flat.len() / width, width])
 }
 
@@ -151,6 +195,10 @@ pub fn indices<'py>(py: Python<'py>, values: &[u32]) -> Bound<'py, PyArray1<i32>
     PyArray1::from_vec(py, values.iter().map(|&v| v as i32).collect())
 }
 
-pub fn index_rows<'py>(py: Python<'py>, flat: &[u32], width: usize) -> PyResult<Bound<'py, PyArray2<i32>>> {
+pub fn index_rows<'py>(
+    py: Python<'py>,
+    flat: &[u32],
+    width: usize,
+) -> PyResult<Bound<'py, PyArray2<i32>>> {
     indices(py, flat).reshape([flat.len() / width, width])
 }

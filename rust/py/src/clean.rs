@@ -12,7 +12,12 @@ use pyo3::types::PyDict;
 
 use crate::{FidmarkError, PyMesh, arrays};
 
-create_exception!(fidmark, CleanupError, FidmarkError, "A scan could not be cleaned.");
+create_exception!(
+    fidmark,
+    CleanupError,
+    FidmarkError,
+    "A scan could not be cleaned."
+);
 
 fn cleanup_error(error: CoreCleanupError) -> PyErr {
     match error {
@@ -43,7 +48,8 @@ pub fn clean<'py>(
         None => CleanupOptions::default(),
     };
     let input = Arc::clone(&mesh.get().inner);
-    let cleaned = py.detach(move || cleanup::clean(&input, &options)).map_err(cleanup_error)?;
+    let cleaned = crate::guard::detach(py, move || cleanup::clean(&input, &options))?
+        .map_err(cleanup_error)?;
 
     let result = PyDict::new(py);
     let normals: Bound<'py, PyArray2<f32>> =
@@ -53,8 +59,16 @@ pub fn clean<'py>(
     result.set_item("vertex_map", arrays::indices(py, &cleaned.vertex_map))?;
     result.set_item("triangle_map", arrays::indices(py, &cleaned.triangle_map))?;
     result.set_item("vertex_origin", arrays::indices(py, &cleaned.vertex_origin))?;
-    result.set_item("triangle_origin", arrays::indices(py, &cleaned.triangle_origin))?;
-    result.set_item("mesh", PyMesh { inner: Arc::new(cleaned.mesh) })?;
+    result.set_item(
+        "triangle_origin",
+        arrays::indices(py, &cleaned.triangle_origin),
+    )?;
+    result.set_item(
+        "mesh",
+        PyMesh {
+            inner: Arc::new(cleaned.mesh),
+        },
+    )?;
     Ok(result)
 }
 

@@ -231,9 +231,8 @@ fn template_of(py: Python<'_>, template: Option<&Bound<'_, PyAny>>) -> PyResult<
     let path: PathBuf = template
         .extract()
         .map_err(|_| PyTypeError::new_err("template must be None, a fidmark.Template or a path"))?;
-    let loaded = py
-        .detach(move || Template::load(&path))
-        .map_err(template_error)?;
+    let loaded =
+        crate::guard::detach(py, move || Template::load(&path))?.map_err(template_error)?;
     Ok(Arc::new(loaded))
 }
 
@@ -265,7 +264,7 @@ pub fn estimate(
         ..Default::default()
     };
     let mut callback_error: Option<PyErr> = None;
-    let result = py.detach(|| {
+    let result = crate::guard::detach(py, || {
         let mut report = |stage: &str| {
             let (Some(callback), None) = (&progress, &callback_error) else {
                 return;
@@ -277,7 +276,7 @@ pub fn estimate(
             }
         };
         core_estimate::estimate(&mesh, &template, &options, &mut report)
-    });
+    })?;
     if let Some(error) = callback_error {
         return Err(error);
     }

@@ -5,22 +5,40 @@ mod align;
 mod arrays;
 mod clean;
 mod estimate;
+mod guard;
 mod template;
 
 use std::path::PathBuf;
 use std::sync::Arc;
 
 use fidmark_core::io::{self, Format, PlyEncoding};
-use fidmark_core::{FileError as CoreFileError, Mesh, MeshError as CoreMeshError, MeshInfo, Polygons};
+use fidmark_core::{
+    FileError as CoreFileError, Mesh, MeshError as CoreMeshError, MeshInfo, Polygons,
+};
 use glam::{Vec2, Vec3};
 use numpy::{PyArray1, PyArray2};
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 
-create_exception!(fidmark, FidmarkError, PyException, "Base class of every error fidmark raises.");
-create_exception!(fidmark, MeshError, FidmarkError, "The arrays do not describe a mesh fidmark can use.");
-create_exception!(fidmark, FileError, FidmarkError, "A mesh file could not be read or written.");
+create_exception!(
+    fidmark,
+    FidmarkError,
+    PyException,
+    "Base class of every error fidmark raises."
+);
+create_exception!(
+    fidmark,
+    MeshError,
+    FidmarkError,
+    "The arrays do not describe a mesh fidmark can use."
+);
+create_exception!(
+    fidmark,
+    FileError,
+    FidmarkError,
+    "A mesh file could not be read or written."
+);
 
 pub(crate) fn mesh_error(error: CoreMeshError) -> PyErr {
     MeshError::new_err(error.to_string())
@@ -61,8 +79,10 @@ impl PyMesh {
     ) -> PyResult<Self> {
         let positions = arrays::points::<3>(py, positions, "positions")?;
         let polygons = arrays::polygons(py, faces, loop_start, loop_total, corner_vert)?;
-        let uvs = uvs.map(|uvs| arrays::points::<2>(py, uvs, "uvs")).transpose()?;
-        let mesh = py.detach(|| {
+        let uvs = uvs
+            .map(|uvs| arrays::points::<2>(py, uvs, "uvs"))
+            .transpose()?;
+        let mesh = guard::detach(py, || {
             let positions: Vec<Vec3> = positions.iter().map(|&p| Vec3::from(p)).collect();
             let polygons = Polygons::from_signed(
                 &polygons.loop_start,
@@ -72,14 +92,20 @@ impl PyMesh {
             )?;
             let uvs = uvs.map(|uvs| uvs.iter().map(|&uv| Vec2::from(uv)).collect());
             Mesh::from_polygons(positions, polygons, uvs)
-        });
-        Ok(Self { inner: Arc::new(mesh.map_err(mesh_error)?) })
+        })?;
+        Ok(Self {
+            inner: Arc::new(mesh.map_err(mesh_error)?),
+        })
     }
 
     /// (N, 3) float32 vertex positions (a new array).
     #[getter]
     fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        arrays::rows(py, bytemuck::cast_slice::<Vec3, f32>(self.inner.positions()), 3)
+        arrays::rows(
+            py,
+            bytemuck::cast_slice::<Vec3, f32>(self.inner.positions()),
+            3,
+        )
     }
 
     /// (T, 3) int32 vertex indices of the triangulation.
@@ -146,7 +172,7 @@ impl PyMesh {
     /// (the same keys as `fidmark info --json`).
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let mesh = Arc::clone(&self.inner);
-        let info = py.detach(move || MeshInfo::of(&mesh));
+        let info = guard::detach(py, move || MeshInfo::of(&mesh))?;
         Ok(pythonize::pythonize(py, &info)?)
     }
 
@@ -158,11 +184,13 @@ impl PyMesh {
             format => format,
         };
         let mesh = Arc::clone(&self.inner);
-        py.detach(move || io::write_mesh(&path, &mesh, format)).map_err(file_error)
+        guard::detach(py, move || io::write_mesh(&path, &mesh, format))?.map_err(file_error)
     }
 
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
-        other.cast::<PyMesh>().is_ok_and(|other| *other.get().inner == *self.inner)
+        other
+            .cast::<PyMesh>()
+            .is_ok_and(|other| *other.get().inner == *self.inner)
     }
 
     fn __repr__(&self) -> String {
@@ -171,7 +199,11 @@ impl PyMesh {
             self.inner.vertex_count(),
             self.inner.polygon_count(),
             self.inner.triangle_count(),
-            if self.inner.corner_uvs().is_some() { ", UVs" } else { "" }
+            if self.inner.corner_uvs().is_some() {
+                ", UVs"
+            } else {
+                ""
+            }
         )
     }
 }
@@ -179,8 +211,10 @@ impl PyMesh {
 /// Reads an .obj or .ply file.
 #[pyfunction]
 fn load(py: Python<'_>, path: PathBuf) -> PyResult<PyMesh> {
-    let mesh = py.detach(move || io::read_mesh(&path)).map_err(file_error)?;
-    Ok(PyMesh { inner: Arc::new(mesh) })
+    let mesh = guard::detach(py, move || io::read_mesh(&path))?.map_err(file_error)?;
+    Ok(PyMesh {
+        inner: Arc::new(mesh),
+    })
 }
 
 #[pymodule]
@@ -196,5 +230,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     align::register(m)?;
     estimate::register(m)?;
     m.add_function(wrap_pyfunction!(load, m)?)?;
+    m.add_function(wrap_pyfunction!(guard::_panic_for_test, m)?)?;
     Ok(())
 }

@@ -7,9 +7,15 @@ use std::sync::Arc;
 use fidmark_core::template::{Template, TemplateError as CoreTemplateError};
 use pyo3::prelude::*;
 
+use crate::guard::{self, guarded};
 use crate::{FidmarkError, PyMesh};
 
-pyo3::create_exception!(fidmark, TemplateError, FidmarkError, "A template file is missing, damaged or not understood.");
+pyo3::create_exception!(
+    fidmark,
+    TemplateError,
+    FidmarkError,
+    "A template file is missing, damaged or not understood."
+);
 
 pub(crate) fn template_error(error: CoreTemplateError) -> PyErr {
     TemplateError::new_err(error.to_string())
@@ -26,39 +32,52 @@ pub struct PyTemplate {
 impl PyTemplate {
     /// The template shipped with fidmark.
     #[staticmethod]
-    fn builtin() -> Self {
-        Self { inner: Arc::new(Template::builtin()) }
+    fn builtin() -> PyResult<Self> {
+        Ok(Self {
+            inner: Arc::new(guarded(Template::builtin)?),
+        })
     }
 
     /// Reads and checks a template file.
     #[staticmethod]
     fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
-        let template = py.detach(move || Template::load(&path)).map_err(template_error)?;
-        Ok(Self { inner: Arc::new(template) })
+        let template = guard::detach(py, move || Template::load(&path))?.map_err(template_error)?;
+        Ok(Self {
+            inner: Arc::new(template),
+        })
     }
 
     /// Parses and checks template JSON.
     #[staticmethod]
     fn from_json(py: Python<'_>, text: String) -> PyResult<Self> {
-        let template = py.detach(move || Template::from_json(&text)).map_err(template_error)?;
-        Ok(Self { inner: Arc::new(template) })
+        let template =
+            guard::detach(py, move || Template::from_json(&text))?.map_err(template_error)?;
+        Ok(Self {
+            inner: Arc::new(template),
+        })
     }
 
     /// The canonical JSON text of the template.
-    fn to_json(&self) -> String {
-        self.inner.to_json()
+    fn to_json(&self) -> PyResult<String> {
+        guarded(|| self.inner.to_json())
     }
 
     /// Writes the template file (atomically).
     fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
         let template = Arc::clone(&self.inner);
-        py.detach(move || template.save(&path)).map_err(template_error)
+        guard::detach(py, move || template.save(&path))?.map_err(template_error)
     }
 
     /// A copy whose marker set `set_name` (created when missing) holds exactly these markers:
     /// `names` (list of str) at `positions` ((n, 3), template space, metres), each snapped to
     /// the template surface. Markers that keep their name keep description and fiducials.
-    fn with_markers(&self, py: Python<'_>, set_name: &str, names: Vec<String>, positions: &Bound<'_, PyAny>) -> PyResult<Self> {
+    fn with_markers(
+        &self,
+        py: Python<'_>,
+        set_name: &str,
+        names: Vec<String>,
+        positions: &Bound<'_, PyAny>,
+    ) -> PyResult<Self> {
         let positions = crate::arrays::points::<3>(py, positions, "positions")?;
         if positions.len() != names.len() {
             return Err(pyo3::exceptions::PyValueError::new_err(format!(
@@ -67,12 +86,17 @@ impl PyTemplate {
                 positions.len()
             )));
         }
-        let markers: Vec<(String, glam::Vec3)> =
-            names.into_iter().zip(positions.into_iter().map(glam::Vec3::from)).collect();
+        let markers: Vec<(String, glam::Vec3)> = names
+            .into_iter()
+            .zip(positions.into_iter().map(glam::Vec3::from))
+            .collect();
         let template = Arc::clone(&self.inner);
         let set_name = set_name.to_owned();
-        let edited = py.detach(move || template.with_markers(&set_name, &markers)).map_err(template_error)?;
-        Ok(Self { inner: Arc::new(edited) })
+        let edited = guard::detach(py, move || template.with_markers(&set_name, &markers))?
+            .map_err(template_error)?;
+        Ok(Self {
+            inner: Arc::new(edited),
+        })
     }
 
     #[getter]
@@ -94,7 +118,9 @@ impl PyTemplate {
     /// The template's head mesh (template space, metres).
     #[getter]
     fn mesh(&self) -> PyMesh {
-        PyMesh { inner: Arc::new(self.inner.mesh.clone()) }
+        PyMesh {
+            inner: Arc::new(self.inner.mesh.clone()),
+        }
     }
 
     /// Fiducials as dicts: name, description, face, barycentric, position.
@@ -111,12 +137,18 @@ impl PyTemplate {
     }
 
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
-        other.cast::<PyTemplate>().is_ok_and(|other| *other.get().inner == *self.inner)
+        other
+            .cast::<PyTemplate>()
+            .is_ok_and(|other| *other.get().inner == *self.inner)
     }
 
     fn __repr__(&self) -> String {
-        let sets: Vec<String> =
-            self.inner.marker_sets.iter().map(|s| format!("{} ({})", s.name, s.markers.len())).collect();
+        let sets: Vec<String> = self
+            .inner
+            .marker_sets
+            .iter()
+            .map(|s| format!("{} ({})", s.name, s.markers.len()))
+            .collect();
         format!(
             "<fidmark.Template {:?}: {} triangles, {} fiducials, marker sets {}>",
             self.inner.name,

@@ -313,7 +313,12 @@ pub(crate) fn find_pose(sample: &[Vec3], target: &AlignTarget, params: &AlignPar
         .filter(|c| degrees_apart(c, &winner) > DIFFERENT_POSE_DEGREES)
         .min_by(by_objective);
     let distinctness = runner_up.map(|r| r.objective / winner.objective.max(f64::MIN_POSITIVE));
-    let (polished, turns) = polish(sample, target, converge(sample, target, winner.transform, params), params);
+    let (polished, turns) = polish(
+        sample,
+        target,
+        converge(sample, target, winner.transform, params),
+        params,
+    );
     Found {
         best: polished,
         distinctness,

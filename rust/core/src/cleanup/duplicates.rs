@@ -3,8 +3,8 @@
 
 use rayon::prelude::*;
 
-use super::work::Work;
 use super::CleanupOptions;
+use super::work::Work;
 
 /// Returns the number of triangles found and which triangles to keep.
 pub fn find(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
@@ -28,8 +28,10 @@ pub fn find(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
         }
     }
     let min_area = options.degenerate_area_ratio * work.mean_edge_length().powi(2);
-    let degenerate: Vec<bool> =
-        (0..work.triangles.len()).into_par_iter().map(|t| work.area(t) <= min_area).collect();
+    let degenerate: Vec<bool> = (0..work.triangles.len())
+        .into_par_iter()
+        .map(|t| work.area(t) <= min_area)
+        .collect();
     for (k, d) in keep.iter_mut().zip(degenerate) {
         *k &= !d;
     }

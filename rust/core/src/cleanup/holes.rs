@@ -49,13 +49,17 @@ const MAX_REFINE_ROUNDS: usize = 30;
 pub fn fill_all(work: &mut Work, options: &CleanupOptions) -> HoleReport {
     let topology = work.topology().clone();
     let loops = topology.boundary_loops();
-    let mut report = HoleReport { boundary_loops: loops.len(), ..Default::default() };
+    let mut report = HoleReport {
+        boundary_loops: loops.len(),
+        ..Default::default()
+    };
     if loops.len() < 2 {
         return report;
     }
     let outer = (0..loops.len())
         .max_by(|&a, &b| {
-            super::strips::loop_length(work, &loops[a]).total_cmp(&super::strips::loop_length(work, &loops[b]))
+            super::strips::loop_length(work, &loops[a])
+                .total_cmp(&super::strips::loop_length(work, &loops[b]))
         })
         .expect("at least two loops");
     let context = Context::new(work, topology);
@@ -63,7 +67,10 @@ pub fn fill_all(work: &mut Work, options: &CleanupOptions) -> HoleReport {
         if l == outer {
             continue;
         }
-        let skip = |reason: String| SkippedHole { border_vertices: border.len(), reason };
+        let skip = |reason: String| SkippedHole {
+            border_vertices: border.len(),
+            reason,
+        };
         if border.len() > options.max_hole_vertices {
             report.skipped.push(skip(format!(
                 "its border has more than max_hole_vertices = {} vertices",
@@ -72,7 +79,9 @@ pub fn fill_all(work: &mut Work, options: &CleanupOptions) -> HoleReport {
             continue;
         }
         if border.iter().collect::<HashSet<_>>().len() != border.len() {
-            report.skipped.push(skip("its border touches itself".into()));
+            report
+                .skipped
+                .push(skip("its border touches itself".into()));
             continue;
         }
         match fill(work, &context, border, options) {
@@ -80,8 +89,9 @@ pub fn fill_all(work: &mut Work, options: &CleanupOptions) -> HoleReport {
                 report.filled += 1;
                 report.vertices_added += filled.vertices;
                 report.triangles_added += filled.triangles;
-                report.max_patch_normal_angle_degrees =
-                    report.max_patch_normal_angle_degrees.max(filled.max_normal_angle_degrees);
+                report.max_patch_normal_angle_degrees = report
+                    .max_patch_normal_angle_degrees
+                    .max(filled.max_normal_angle_degrees);
             }
             Err(reason) => report.skipped.push(skip(reason)),
         }
@@ -102,7 +112,11 @@ impl Context {
     /// Whether the mesh has an edge between `a` and `b` (a face at `a` holds `b`).
     fn has_edge(&self, a: u32, b: u32) -> bool {
         (a as usize) < self.topology.vertex_count()
-            && self.topology.vertex_faces(a as usize).iter().any(|&f| self.topology.triangles()[f as usize].contains(&b))
+            && self
+                .topology
+                .vertex_faces(a as usize)
+                .iter()
+                .any(|&f| self.topology.triangles()[f as usize].contains(&b))
     }
 
     fn new(work: &Work, topology: Topology) -> Self {
@@ -132,7 +146,11 @@ impl Context {
                 }
             }
         }
-        Self { topology, scale, border_uv }
+        Self {
+            topology,
+            scale,
+            border_uv,
+        }
     }
 }
 
@@ -151,7 +169,12 @@ struct Patch {
     uv: HashMap<u32, Vec2>,
 }
 
-fn fill(work: &mut Work, context: &Context, border: &[u32], options: &CleanupOptions) -> Result<Filled, String> {
+fn fill(
+    work: &mut Work,
+    context: &Context,
+    border: &[u32],
+    options: &CleanupOptions,
+) -> Result<Filled, String> {
     // The border is walked along its faces' orientation; the patch runs it the other way.
     let ring: Vec<u32> = border.iter().rev().copied().collect();
     let triangles = min_area_triangulation(work, context, &ring)
@@ -159,18 +182,32 @@ fn fill(work: &mut Work, context: &Context, border: &[u32], options: &CleanupOpt
     let mut patch = Patch {
         triangles,
         inner: Vec::new(),
-        scale: ring.iter().map(|&v| (v, context.scale[v as usize])).collect(),
-        uv: ring.iter().map(|&v| (v, context.border_uv.get(&v).copied().unwrap_or(Vec2::ZERO))).collect(),
+        scale: ring
+            .iter()
+            .map(|&v| (v, context.scale[v as usize]))
+            .collect(),
+        uv: ring
+            .iter()
+            .map(|&v| (v, context.border_uv.get(&v).copied().unwrap_or(Vec2::ZERO)))
+            .collect(),
     };
     if options.fair_holes {
         refine(work, context, &mut patch);
         if !patch.inner.is_empty() {
-            let flat: Vec<Vec3> = patch.inner.iter().map(|&v| work.positions[v as usize]).collect();
+            let flat: Vec<Vec3> = patch
+                .inner
+                .iter()
+                .map(|&v| work.positions[v as usize])
+                .collect();
             fair(work, context, &ring, &patch, Fairing::Smooth)?;
             let smooth = max_normal_angle(work, &patch.triangles);
             if smooth > FOLD_DEGREES {
                 // Folded: fair the flat patch again as a membrane, and keep the flatter one.
-                let faired: Vec<Vec3> = patch.inner.iter().map(|&v| work.positions[v as usize]).collect();
+                let faired: Vec<Vec3> = patch
+                    .inner
+                    .iter()
+                    .map(|&v| work.positions[v as usize])
+                    .collect();
                 for (&v, &q) in patch.inner.iter().zip(&flat) {
                     work.positions[v as usize] = q;
                 }
@@ -188,7 +225,11 @@ fn fill(work: &mut Work, context: &Context, border: &[u32], options: &CleanupOpt
         let uvs = t.map(|v| patch.uv[&v]);
         work.add_triangle(t, uvs);
     }
-    Ok(Filled { vertices: patch.inner.len(), triangles: patch.triangles.len(), max_normal_angle_degrees })
+    Ok(Filled {
+        vertices: patch.inner.len(),
+        triangles: patch.triangles.len(),
+        max_normal_angle_degrees,
+    })
 }
 
 /// Minimum-area triangulation of a closed polygon (Barequet-Sharir / Liepa dynamic
@@ -300,7 +341,10 @@ fn relax(work: &Work, context: &Context, patch: &mut Patch) {
         }
         let mut edge_set: HashSet<[u32; 2]> = by_edge.keys().copied().collect();
         let mut changed = vec![false; patch.triangles.len()];
-        let mut edges: Vec<_> = by_edge.into_iter().filter(|(_, fs)| fs.len() == 2).collect();
+        let mut edges: Vec<_> = by_edge
+            .into_iter()
+            .filter(|(_, fs)| fs.len() == 2)
+            .collect();
         edges.sort_unstable_by_key(|(key, _)| *key);
         for ([a, b], fs) in edges {
             let (f, g) = (fs[0], fs[1]);
@@ -342,9 +386,20 @@ fn relax(work: &Work, context: &Context, patch: &mut Patch) {
 /// Weights are cotangents, recomputed from the last solution a few times: uniform
 /// ("umbrella") weights make the patch sag wherever its edges are shorter or longer than
 /// the mesh's, and the first patch is flat, so its own cotangents are only a start.
-fn fair(work: &mut Work, context: &Context, ring: &[u32], patch: &Patch, fairing: Fairing) -> Result<(), String> {
+fn fair(
+    work: &mut Work,
+    context: &Context,
+    ring: &[u32],
+    patch: &Patch,
+    fairing: Fairing,
+) -> Result<(), String> {
     const ROUNDS: usize = 3;
-    let unknown: HashMap<u32, usize> = patch.inner.iter().enumerate().map(|(i, &v)| (v, i)).collect();
+    let unknown: HashMap<u32, usize> = patch
+        .inner
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| (v, i))
+        .collect();
     // Triangles around every patch and border vertex: the patch's, and the mesh's at the border.
     let mut around: HashMap<u32, Vec<[u32; 3]>> = HashMap::new();
     for t in &patch.triangles {
@@ -353,12 +408,18 @@ fn fair(work: &mut Work, context: &Context, ring: &[u32], patch: &Patch, fairing
         }
     }
     for &v in ring {
-        let mesh_faces = context.topology.vertex_faces(v as usize).iter().map(|&f| work.triangles[f as usize]);
+        let mesh_faces = context
+            .topology
+            .vertex_faces(v as usize)
+            .iter()
+            .map(|&f| work.triangles[f as usize]);
         around.entry(v).or_default().extend(mesh_faces);
     }
     for _ in 0..ROUNDS {
-        let rows: HashMap<u32, Vec<(u32, f64)>> =
-            around.iter().map(|(&w, faces)| (w, laplacian_row(&work.positions, w, faces))).collect();
+        let rows: HashMap<u32, Vec<(u32, f64)>> = around
+            .iter()
+            .map(|(&w, faces)| (w, laplacian_row(&work.positions, w, faces)))
+            .collect();
         let n = patch.inner.len();
         let mut triplets = Vec::new();
         let mut rhs = Mat::<f64>::zeros(n, 3);
@@ -394,10 +455,16 @@ fn fair(work: &mut Work, context: &Context, ring: &[u32], patch: &Patch, fairing
         }
         let matrix = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
             .map_err(|e| format!("the fairing system could not be built ({e:?})"))?;
-        let lu = matrix.sp_lu().map_err(|e| format!("the fairing system is singular ({e:?})"))?;
+        let lu = matrix
+            .sp_lu()
+            .map_err(|e| format!("the fairing system is singular ({e:?})"))?;
         let solution = lu.solve(&rhs);
         for (i, &v) in patch.inner.iter().enumerate() {
-            let q = Vec3::new(solution[(i, 0)] as f32, solution[(i, 1)] as f32, solution[(i, 2)] as f32);
+            let q = Vec3::new(
+                solution[(i, 0)] as f32,
+                solution[(i, 1)] as f32,
+                solution[(i, 2)] as f32,
+            );
             if !q.is_finite() {
                 return Err("the fairing solve gave non-finite positions".into());
             }
@@ -454,6 +521,10 @@ fn max_normal_angle(work: &Work, triangles: &[[u32; 3]]) -> f32 {
     by_edge
         .values()
         .filter(|fs| fs.len() == 2)
-        .map(|fs| normal(&triangles[fs[0]]).angle_between(normal(&triangles[fs[1]])).to_degrees())
+        .map(|fs| {
+            normal(&triangles[fs[0]])
+                .angle_between(normal(&triangles[fs[1]]))
+                .to_degrees()
+        })
         .fold(0.0, f32::max)
 }

@@ -104,32 +104,64 @@ impl Default for CleanupOptions {
 impl CleanupOptions {
     fn check(&self) -> Result<(), CleanupError> {
         let bad = |name: &'static str, value: f64, expected: &'static str| {
-            Err(CleanupError::InvalidOption { name, value, expected })
+            Err(CleanupError::InvalidOption {
+                name,
+                value,
+                expected,
+            })
         };
         let finite_in = |v: f32, lo: f32, hi: f32| v.is_finite() && v >= lo && v <= hi;
         if !finite_in(self.degenerate_area_ratio, 0.0, 1.0) {
-            return bad("degenerate_area_ratio", self.degenerate_area_ratio as f64, "in [0, 1]");
+            return bad(
+                "degenerate_area_ratio",
+                self.degenerate_area_ratio as f64,
+                "in [0, 1]",
+            );
         }
         if !finite_in(self.comparable_fan_area_ratio, 0.0, 1.0) {
-            return bad("comparable_fan_area_ratio", self.comparable_fan_area_ratio as f64, "in [0, 1]");
+            return bad(
+                "comparable_fan_area_ratio",
+                self.comparable_fan_area_ratio as f64,
+                "in [0, 1]",
+            );
         }
         if !finite_in(self.strip_search_factor, 0.0, 1e3) {
-            return bad("strip_search_factor", self.strip_search_factor as f64, "in [0, 1000]");
+            return bad(
+                "strip_search_factor",
+                self.strip_search_factor as f64,
+                "in [0, 1000]",
+            );
         }
         if !finite_in(self.strip_min_ratio, 1.0, 1e6) {
             return bad("strip_min_ratio", self.strip_min_ratio as f64, "at least 1");
         }
         if self.strip_min_offset < 2 {
-            return bad("strip_min_offset", self.strip_min_offset as f64, "at least 2");
+            return bad(
+                "strip_min_offset",
+                self.strip_min_offset as f64,
+                "at least 2",
+            );
         }
         if !finite_in(self.strip_max_fraction, 0.0, 0.5) {
-            return bad("strip_max_fraction", self.strip_max_fraction as f64, "in [0, 0.5]");
+            return bad(
+                "strip_max_fraction",
+                self.strip_max_fraction as f64,
+                "in [0, 0.5]",
+            );
         }
         if !finite_in(self.spike_max_angle_degrees, 0.0, 180.0) {
-            return bad("spike_max_angle_degrees", self.spike_max_angle_degrees as f64, "in [0, 180]");
+            return bad(
+                "spike_max_angle_degrees",
+                self.spike_max_angle_degrees as f64,
+                "in [0, 180]",
+            );
         }
         if self.max_hole_vertices < 3 || self.max_hole_vertices > 5000 {
-            return bad("max_hole_vertices", self.max_hole_vertices as f64, "in [3, 5000]");
+            return bad(
+                "max_hole_vertices",
+                self.max_hole_vertices as f64,
+                "in [3, 5000]",
+            );
         }
         Ok(())
     }
@@ -139,7 +171,11 @@ impl CleanupOptions {
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum CleanupError {
     #[error("cleanup option {name} is {value}, but it must be {expected}")]
-    InvalidOption { name: &'static str, value: f64, expected: &'static str },
+    InvalidOption {
+        name: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
 
     #[error(
         "nothing is left after {step}: every triangle of the scan was removed; \
@@ -234,13 +270,26 @@ pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupEr
     let mut removed = |work: &mut Work, step: &'static str, found: usize, keep: Vec<bool>| {
         let before = work.triangles.len();
         work.retain_triangles(&keep);
-        report.steps.push(StepReport { step, found, triangles_removed: before - work.triangles.len() });
-        if work.triangles.is_empty() { Err(CleanupError::NothingLeft { step }) } else { Ok(()) }
+        report.steps.push(StepReport {
+            step,
+            found,
+            triangles_removed: before - work.triangles.len(),
+        });
+        if work.triangles.is_empty() {
+            Err(CleanupError::NothingLeft { step })
+        } else {
+            Ok(())
+        }
     };
 
     let unreferenced_at_input = unreferenced::count(&work);
     let all = vec![true; work.triangles.len()];
-    removed(&mut work, "unreferenced vertices", unreferenced_at_input, all)?;
+    removed(
+        &mut work,
+        "unreferenced vertices",
+        unreferenced_at_input,
+        all,
+    )?;
     let (found, keep) = duplicates::find(&work, options);
     removed(&mut work, "duplicate and degenerate triangles", found, keep)?;
     let (found, keep) = components::largest(&work);
@@ -257,9 +306,19 @@ pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupEr
     removed(&mut work, "spike triangles near the border", found, keep)?;
     // Cutting strips and spikes can pinch the border into bowties and cut off islands.
     let (found, keep) = nonmanifold_vertices::resolve(&work, options);
-    removed(&mut work, "non-manifold vertices left by border removals", found, keep)?;
+    removed(
+        &mut work,
+        "non-manifold vertices left by border removals",
+        found,
+        keep,
+    )?;
     let (found, keep) = components::largest(&work);
-    removed(&mut work, "components split off by border removals", found, keep)?;
+    removed(
+        &mut work,
+        "components split off by border removals",
+        found,
+        keep,
+    )?;
 
     if options.fill_holes {
         report.holes = holes::fill_all(&mut work, options);
@@ -274,7 +333,11 @@ pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupEr
 }
 
 /// Drops unused vertices, builds the clean mesh, its normals, maps and final counts.
-fn finish(input: &Mesh, mut work: Work, mut report: CleanupReport) -> Result<Cleaned, CleanupError> {
+fn finish(
+    input: &Mesh,
+    mut work: Work,
+    mut report: CleanupReport,
+) -> Result<Cleaned, CleanupError> {
     let vertex_origin = unreferenced::compact(&mut work);
     let mesh = work.to_mesh().map_err(CleanupError::Internal)?;
     let normals = normals::vertex_normals(mesh.positions(), mesh.triangles());
@@ -304,5 +367,13 @@ fn finish(input: &Mesh, mut work: Work, mut report: CleanupReport) -> Result<Cle
     report.output_boundary_loops = topology.boundary_loops().len();
     report.output_non_manifold_edges = topology.non_manifold_edges().len();
     report.output_non_manifold_vertices = topology.non_manifold_vertices().len();
-    Ok(Cleaned { mesh, normals, vertex_map, triangle_map, vertex_origin, triangle_origin, report })
+    Ok(Cleaned {
+        mesh,
+        normals,
+        vertex_map,
+        triangle_map,
+        vertex_origin,
+        triangle_origin,
+        report,
+    })
 }

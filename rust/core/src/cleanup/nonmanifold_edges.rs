@@ -136,7 +136,11 @@ fn faces_to_drop(work: &Work, topology: &Topology, sets: &FacetSets, e: usize) -
             whole[*set as usize] = true;
         }
     }
-    faces.iter().copied().filter(|f| !kept.contains(f)).collect()
+    faces
+        .iter()
+        .copied()
+        .filter(|f| !kept.contains(f))
+        .collect()
 }
 
 /// The pair of faces that continue each other most smoothly.
@@ -163,7 +167,10 @@ fn smoothness(wing_a: Vec3, wing_b: Vec3) -> f32 {
 /// Unit direction, perpendicular to the edge, from the edge to face `f`'s third vertex.
 fn wing(work: &Work, topology: &Topology, f: u32, edge: [u32; 2]) -> Vec3 {
     let t = topology.triangles()[f as usize];
-    let apex = *t.iter().find(|&&v| v != edge[0] && v != edge[1]).expect("a triangle has a third vertex");
+    let apex = *t
+        .iter()
+        .find(|&&v| v != edge[0] && v != edge[1])
+        .expect("a triangle has a third vertex");
     let [a, b, c] = [edge[0], edge[1], apex].map(|v| work.positions[v as usize]);
     let axis = (b - a).normalize_or_zero();
     let out = c - a;

@@ -11,8 +11,8 @@ use rayon::prelude::*;
 
 use glam::Vec3;
 
-use super::work::Work;
 use super::CleanupOptions;
+use super::work::Work;
 
 const MAX_ROUNDS: usize = 8;
 
@@ -30,11 +30,23 @@ pub fn resolve(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
         }
         found += vertices.len();
         let alive_faces = |v: u32, alive: &[bool]| -> Vec<u32> {
-            topology.vertex_faces(v as usize).iter().copied().filter(|&f| alive[f as usize]).collect()
+            topology
+                .vertex_faces(v as usize)
+                .iter()
+                .copied()
+                .filter(|&f| alive[f as usize])
+                .collect()
         };
         let losers: Vec<u32> = vertices
             .par_iter()
-            .flat_map_iter(|&v| losing_faces(work, v, &alive_faces(v, &alive), options.comparable_fan_area_ratio))
+            .flat_map_iter(|&v| {
+                losing_faces(
+                    work,
+                    v,
+                    &alive_faces(v, &alive),
+                    options.comparable_fan_area_ratio,
+                )
+            })
             .collect();
         let mut touched: Vec<u32> = Vec::new();
         for t in losers {
@@ -69,11 +81,12 @@ fn losing_faces(work: &Work, v: u32, faces: &[u32], comparable: f32) -> Vec<u32>
         return Vec::new();
     }
     fans.sort_by(|a, b| b.area.total_cmp(&a.area));
-    let winner = if fans[1].area >= comparable * fans[0].area && fans[1].outer_area > fans[0].outer_area {
-        1
-    } else {
-        0
-    };
+    let winner =
+        if fans[1].area >= comparable * fans[0].area && fans[1].outer_area > fans[0].outer_area {
+            1
+        } else {
+            0
+        };
     fans.iter()
         .enumerate()
         .filter(|&(i, _)| i != winner)
@@ -89,40 +102,64 @@ fn fans_at(work: &Work, v: u32, faces: &[u32]) -> Vec<Fan> {
         .iter()
         .map(|&t| {
             let tri = work.triangles[t as usize];
-            let k = tri.iter().position(|&w| w == v).expect("vertex on its face");
+            let k = tri
+                .iter()
+                .position(|&w| w == v)
+                .expect("vertex on its face");
             [tri[(k + 1) % 3], tri[(k + 2) % 3]]
         })
         .collect();
-    // Fans are a handful of triangles: a label sweep repeated until stable beats building
-    // a union-find.
-    let mut label: Vec<usize> = (0..n).collect();
-    let mut changed = true;
-    while changed {
-        changed = false;
-        for i in 0..n {
-            for j in 0..n {
-                if label[j] < label[i] && others[i].iter().any(|w| others[j].contains(w)) {
-                    label[i] = label[j];
-                    changed = true;
-                }
-            }
+    // Triangles that share a second vertex are in one fan: sort the (vertex, triangle) pairs
+    // so each vertex's triangles sit together, and join them. The smaller index always
+    // becomes the root, so a fan's label is its first triangle. (A label sweep repeated until
+    // stable was quadratic per sweep, with up to one sweep per triangle: cubic in the vertex's
+    // face count.)
+    let mut by_vertex: Vec<(u32, usize)> = others
+        .iter()
+        .enumerate()
+        .flat_map(|(i, o)| o.map(|w| (w, i)))
+        .collect();
+    by_vertex.sort_unstable();
+    let mut parent: Vec<usize> = (0..n).collect();
+    for pair in by_vertex.windows(2) {
+        if pair[0].0 == pair[1].0 {
+            let (a, b) = (root(&mut parent, pair[0].1), root(&mut parent, pair[1].1));
+            parent[a.max(b)] = a.min(b);
         }
     }
-    let mut fans: Vec<(usize, Fan)> = Vec::new();
+    // Fans in the order of their first triangle.
+    let mut fans: Vec<Fan> = Vec::new();
+    let mut fan_of_label = vec![usize::MAX; n];
     for (i, &t) in faces.iter().enumerate() {
-        let fan = match fans.iter_mut().find(|(l, _)| *l == label[i]) {
-            Some((_, fan)) => fan,
-            None => {
-                fans.push((label[i], Fan { faces: Vec::new(), area: 0.0, outer_area: 0.0 }));
-                &mut fans.last_mut().expect("just pushed").1
-            }
-        };
+        let label = root(&mut parent, i);
+        if fan_of_label[label] == usize::MAX {
+            fan_of_label[label] = fans.len();
+            fans.push(Fan {
+                faces: Vec::new(),
+                area: 0.0,
+                outer_area: 0.0,
+            });
+        }
+        let fan = &mut fans[fan_of_label[label]];
         fan.faces.push(t);
         fan.area += work.area(t as usize);
     }
-    for (_, fan) in &mut fans {
-        let sum: Vec3 = fan.faces.iter().map(|&t| work.area_normal(t as usize)).sum();
+    for fan in &mut fans {
+        let sum: Vec3 = fan
+            .faces
+            .iter()
+            .map(|&t| work.area_normal(t as usize))
+            .sum();
         fan.outer_area = 0.5 * sum.length();
     }
-    fans.into_iter().map(|(_, fan)| fan).collect()
+    fans
+}
+
+/// The root of `i`'s set, halving the path on the way.
+fn root(parent: &mut [usize], mut i: usize) -> usize {
+    while parent[i] != i {
+        parent[i] = parent[parent[i]];
+        i = parent[i];
+    }
+    i
 }

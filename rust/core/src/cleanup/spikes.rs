@@ -14,8 +14,8 @@ use std::collections::VecDeque;
 
 use glam::Vec3;
 
-use super::work::Work;
 use super::CleanupOptions;
+use super::work::Work;
 
 /// Returns the number of spike triangles and which triangles to keep.
 pub fn find(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
@@ -52,7 +52,13 @@ pub fn find(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
             }
         }
     }
-    let ring_of = |t: usize| work.triangles[t].iter().map(|&v| depth[v as usize]).min().unwrap_or(u32::MAX);
+    let ring_of = |t: usize| {
+        work.triangles[t]
+            .iter()
+            .map(|&v| depth[v as usize])
+            .min()
+            .unwrap_or(u32::MAX)
+    };
     let ring: Vec<u32> = (0..work.triangles.len()).map(ring_of).collect();
     let cos_max = options.spike_max_angle_degrees.to_radians().cos();
 
@@ -95,7 +101,11 @@ fn predicted_normal(
     let n1 = robust_normal(work, &next, cos_max);
     let after = neighbours(work, topology, &next, |g| keep[g] && ring[g] > r + 1);
     let n2 = robust_normal(work, &after, cos_max);
-    if n2 == Vec3::ZERO { n1 } else { (2.0 * n1 - n2).normalize_or(n1) }
+    if n2 == Vec3::ZERO {
+        n1
+    } else {
+        (2.0 * n1 - n2).normalize_or(n1)
+    }
 }
 
 /// Triangles sharing a vertex with any of `faces` that pass `accept`.
@@ -106,11 +116,28 @@ fn neighbours(
     accept: impl Fn(usize) -> bool,
 ) -> Vec<usize> {
     let mut found: Vec<usize> = Vec::new();
+    // A scan's vertices have a handful of faces and a scan is fastest without hashing; a
+    // vertex with thousands (a fan-filled cap) made the linear membership test quadratic.
+    let mut seen: Option<std::collections::HashSet<usize>> = None;
     for &f in faces {
         for v in work.triangles[f] {
             for &g in topology.vertex_faces(v as usize) {
                 let g = g as usize;
-                if accept(g) && !found.contains(&g) {
+                if !accept(g) {
+                    continue;
+                }
+                let new = match &mut seen {
+                    Some(seen) => seen.insert(g),
+                    None if found.len() < LINEAR_LIMIT => !found.contains(&g),
+                    None => {
+                        let mut set: std::collections::HashSet<usize> =
+                            found.iter().copied().collect();
+                        let new = set.insert(g);
+                        seen = Some(set);
+                        new
+                    }
+                };
+                if new {
                     found.push(g);
                 }
             }
@@ -119,14 +146,32 @@ fn neighbours(
     found
 }
 
+/// Up to this many faces, membership is a linear scan and every normal is a medoid candidate.
+const LINEAR_LIMIT: usize = 64;
+
 /// Neighbours of a spike are often spikes too, so their normal is taken robustly: the medoid
 /// of their normals (the one that agrees best with the others, by area), then the
 /// area-weighted mean of those within the threshold of it.
 fn robust_normal(work: &Work, faces: &[usize], cos_max: f32) -> Vec3 {
-    let normals: Vec<(Vec3, f32)> =
-        faces.iter().map(|&g| (work.unit_normal(g), work.area(g))).filter(|(n, _)| *n != Vec3::ZERO).collect();
-    let agreement = |n: Vec3| normals.iter().map(|&(m, a)| a * n.dot(m).max(0.0)).sum::<f32>();
-    let Some(&(medoid, _)) = normals.iter().max_by(|a, b| agreement(a.0).total_cmp(&agreement(b.0))) else {
+    let normals: Vec<(Vec3, f32)> = faces
+        .iter()
+        .map(|&g| (work.unit_normal(g), work.area(g)))
+        .filter(|(n, _)| *n != Vec3::ZERO)
+        .collect();
+    let agreement = |n: Vec3| {
+        normals
+            .iter()
+            .map(|&(m, a)| a * n.dot(m).max(0.0))
+            .sum::<f32>()
+    };
+    // The medoid search is quadratic in the face count; past LINEAR_LIMIT faces (a vertex
+    // with thousands of faces made the step cubic: a fan of 4000 triangles took minutes)
+    // only an evenly spread sample of LINEAR_LIMIT normals are candidates, each still scored
+    // against all of them.
+    let stride = normals.len().div_ceil(LINEAR_LIMIT).max(1);
+    let candidates = normals.iter().step_by(stride);
+    let Some(&(medoid, _)) = candidates.max_by(|a, b| agreement(a.0).total_cmp(&agreement(b.0)))
+    else {
         return Vec3::ZERO;
     };
     normals

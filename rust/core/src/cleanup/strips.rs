@@ -10,8 +10,8 @@
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap, HashSet};
 
-use super::work::Work;
 use super::CleanupOptions;
+use super::work::Work;
 use crate::topology::Topology;
 
 /// Rounds of cutting; each round cuts every strip whose stretch of loop no earlier cut of
@@ -34,8 +34,11 @@ pub fn cut(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
     for _ in 0..MAX_ROUNDS {
         let (topology, index) = work.alive_topology(&alive);
         let loops = searched_loops(work, &topology, options);
-        let mut necks: Vec<Neck> =
-            loops.iter().enumerate().flat_map(|(l, lp)| necks_of(work, l, lp, options)).collect();
+        let mut necks: Vec<Neck> = loops
+            .iter()
+            .enumerate()
+            .flat_map(|(l, lp)| necks_of(work, l, lp, options))
+            .collect();
         necks.sort_by(|a, b| b.ratio.total_cmp(&a.ratio));
         let max_faces = (options.strip_max_fraction * index.len() as f32) as usize;
         let mut touched: Vec<Vec<bool>> = loops.iter().map(|lp| vec![false; lp.len()]).collect();
@@ -47,7 +50,9 @@ pub fn cut(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
             if span.clone().any(|k| touched[neck.loop_index][k]) {
                 continue;
             }
-            let Some(faces) = part_beyond(work, &topology, lp, neck, max_faces) else { continue };
+            let Some(faces) = part_beyond(work, &topology, lp, neck, max_faces) else {
+                continue;
+            };
             for k in span {
                 touched[neck.loop_index][k] = true;
             }
@@ -104,7 +109,12 @@ fn necks_of(work: &Work, loop_index: usize, lp: &[u32], options: &CleanupOptions
             .max_by(|a, b| a.1.total_cmp(&b.1));
         if let Some((offset, ratio)) = best {
             if ratio >= options.strip_min_ratio {
-                necks.push(Neck { loop_index, start, offset, ratio });
+                necks.push(Neck {
+                    loop_index,
+                    start,
+                    offset,
+                    ratio,
+                });
             }
         }
     }
@@ -113,7 +123,13 @@ fn necks_of(work: &Work, loop_index: usize, lp: &[u32], options: &CleanupOptions
 
 /// The faces (topology indices) cut off by the shortest path across the neck, when they
 /// are a strip: fewer than `max_faces`, separated from the rest by the path.
-fn part_beyond(work: &Work, topology: &Topology, lp: &[u32], neck: Neck, max_faces: usize) -> Option<Vec<u32>> {
+fn part_beyond(
+    work: &Work,
+    topology: &Topology,
+    lp: &[u32],
+    neck: Neck,
+    max_faces: usize,
+) -> Option<Vec<u32>> {
     let n = lp.len();
     let from = lp[neck.start];
     let to = lp[(neck.start + neck.offset) % n];
@@ -162,7 +178,9 @@ fn part_beyond(work: &Work, topology: &Topology, lp: &[u32], neck: Neck, max_fac
 }
 
 fn lp_span(lp: &[u32], neck: Neck) -> Vec<u32> {
-    (0..=neck.offset).map(|k| lp[(neck.start + k) % lp.len()]).collect()
+    (0..=neck.offset)
+        .map(|k| lp[(neck.start + k) % lp.len()])
+        .collect()
 }
 
 fn edge_key(a: u32, b: u32) -> [u32; 2] {

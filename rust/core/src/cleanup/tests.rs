@@ -29,9 +29,14 @@ fn ict_head() -> Option<Scan> {
         return None;
     }
     let mesh = read_mesh(&path).expect("ICT neutral reads");
-    let labels = Topology::new(mesh.vertex_count(), mesh.triangles()).components().labels;
+    let labels = Topology::new(mesh.vertex_count(), mesh.triangles())
+        .components()
+        .labels;
     let uvs = mesh.corner_uvs().expect("ICT has UVs");
-    let mut scan = Scan { positions: mesh.positions().to_vec(), ..Default::default() };
+    let mut scan = Scan {
+        positions: mesh.positions().to_vec(),
+        ..Default::default()
+    };
     for (t, tri) in mesh.triangles().iter().enumerate() {
         if labels[t] == 0 {
             let corners = mesh.triangle_corners()[t].map(|c| uvs[c as usize]);
@@ -45,7 +50,12 @@ fn ict_head() -> Option<Scan> {
     let topology = scan.topology();
     let mut loops = topology.boundary_loops();
     let length = |l: &Vec<u32>| {
-        (0..l.len()).map(|k| scan.positions[l[k] as usize].distance(scan.positions[l[(k + 1) % l.len()] as usize])).sum::<f32>()
+        (0..l.len())
+            .map(|k| {
+                scan.positions[l[k] as usize]
+                    .distance(scan.positions[l[(k + 1) % l.len()] as usize])
+            })
+            .sum::<f32>()
     };
     loops.sort_by(|a, b| length(a).total_cmp(&length(b)));
     let mut front: Vec<u32> = loops.iter().take(2).flatten().copied().collect();
@@ -151,7 +161,10 @@ struct Lcg(u64);
 
 impl Lcg {
     fn below(&mut self, n: usize) -> usize {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((self.0 >> 33) as usize) % n.max(1)
     }
 }
@@ -186,7 +199,9 @@ fn run(scan: &Scan, options: &CleanupOptions) -> Outcome {
         eprintln!("injected triangles kept (index, vertex depths): {survivors:?}");
     }
     let count = |injected: bool, removed: bool| {
-        (0..scan.triangles.len()).filter(|&t| scan.injected[t] == injected && gone(t) == removed).count()
+        (0..scan.triangles.len())
+            .filter(|&t| scan.injected[t] == injected && gone(t) == removed)
+            .count()
     };
     Outcome {
         injected: scan.injected.iter().filter(|&&i| i).count(),
@@ -209,18 +224,25 @@ fn assert_manifold_single(cleaned: &Cleaned) {
 /// Vertices far enough from the border for a defect not to touch it, spread by `rng`.
 fn interior_vertices(scan: &Scan, count: usize, min_depth: u32, rng: &mut Lcg) -> Vec<u32> {
     let depth = scan.depth();
-    let candidates: Vec<u32> =
-        (0..scan.positions.len() as u32).filter(|&v| depth[v as usize] != u32::MAX && depth[v as usize] >= min_depth).collect();
+    let candidates: Vec<u32> = (0..scan.positions.len() as u32)
+        .filter(|&v| depth[v as usize] != u32::MAX && depth[v as usize] >= min_depth)
+        .collect();
     let mut chosen: Vec<u32> = Vec::new();
     let spacing = 8.0 * scan.mean_edge();
     for attempt in 0.. {
         if chosen.len() == count {
             break;
         }
-        assert!(attempt < 100_000, "no room for {count} defects {spacing} apart");
+        assert!(
+            attempt < 100_000,
+            "no room for {count} defects {spacing} apart"
+        );
         let v = candidates[rng.below(candidates.len())];
         let p = scan.positions[v as usize];
-        if chosen.iter().all(|&w| scan.positions[w as usize].distance(p) > spacing) {
+        if chosen
+            .iter()
+            .all(|&w| scan.positions[w as usize].distance(p) > spacing)
+        {
             chosen.push(v);
         }
     }
@@ -238,7 +260,11 @@ fn inject_duplicates(scan: &mut Scan, count: usize, rng: &mut Lcg) {
     let n = scan.triangles.len();
     for i in 0..count {
         let t = scan.triangles[rng.below(n)];
-        scan.inject(if i % 2 == 0 { [t[1], t[2], t[0]] } else { [t[2], t[1], t[0]] });
+        scan.inject(if i % 2 == 0 {
+            [t[1], t[2], t[0]]
+        } else {
+            [t[2], t[1], t[0]]
+        });
         // A degenerate triangle: a vertex, a copy of it, and its neighbour.
         let twin = scan.add_vertex(scan.positions[t[0] as usize]);
         scan.inject([t[0], t[1], twin]);
@@ -254,7 +280,9 @@ fn inject_islands(scan: &mut Scan, count: usize, rng: &mut Lcg) {
         let first = scan.positions.len() as u32;
         for y in 0..=k {
             for x in 0..=k {
-                scan.add_vertex(base + Vec3::new(x as f32 * h, y as f32 * h, 0.3 * h * (x % 2) as f32));
+                scan.add_vertex(
+                    base + Vec3::new(x as f32 * h, y as f32 * h, 0.3 * h * (x % 2) as f32),
+                );
             }
         }
         for y in 0..k {
@@ -309,7 +337,11 @@ fn inject_bridges(scan: &mut Scan, count: usize, rng: &mut Lcg) {
         let steps = 6;
         for i in 1..steps {
             let s = i as f32 / steps as f32;
-            let bulge = (normals[a as usize] + normals[c as usize]).normalize_or_zero() * 3.0 * h * (s * (1.0 - s)) * 4.0;
+            let bulge = (normals[a as usize] + normals[c as usize]).normalize_or_zero()
+                * 3.0
+                * h
+                * (s * (1.0 - s))
+                * 4.0;
             let pa = lift(scan.positions[a as usize], scan.positions[c as usize], s) + bulge;
             let pb = lift(scan.positions[b as usize], scan.positions[d as usize], s) + bulge;
             let (x, y) = (scan.add_vertex(pa), scan.add_vertex(pb));
@@ -326,14 +358,21 @@ fn inject_bridges(scan: &mut Scan, count: usize, rng: &mut Lcg) {
 fn inject_pyramids(scan: &mut Scan, count: usize, rng: &mut Lcg) {
     let h = scan.mean_edge();
     let normals = scan.normals();
-    for (i, v) in interior_vertices(scan, count, 3, rng).into_iter().enumerate() {
+    for (i, v) in interior_vertices(scan, count, 3, rng)
+        .into_iter()
+        .enumerate()
+    {
         let p = scan.positions[v as usize];
         let n = normals[v as usize];
         let (u, w) = n.any_orthonormal_pair();
         let sides = 5;
         // A pyramid stands on the vertex (apex down) when i is even, a flat bowtie wing
         // tilted off the surface when odd.
-        let (height, radius) = if i % 2 == 0 { (2.5 * h, 0.8 * h) } else { (0.8 * h, 1.5 * h) };
+        let (height, radius) = if i % 2 == 0 {
+            (2.5 * h, 0.8 * h)
+        } else {
+            (0.8 * h, 1.5 * h)
+        };
         let centre = p + n * height + u * (if i % 2 == 0 { 0.0 } else { 1.5 * h });
         let rim: Vec<u32> = (0..sides)
             .map(|k| {
@@ -353,10 +392,19 @@ fn inject_border_strips(scan: &mut Scan, count: usize, length: usize, rng: &mut 
     let topology = scan.topology();
     let loops = topology.boundary_loops();
     let border_length = |l: &Vec<u32>| {
-        (0..l.len()).map(|k| scan.positions[l[k] as usize].distance(scan.positions[l[(k + 1) % l.len()] as usize])).sum::<f32>()
+        (0..l.len())
+            .map(|k| {
+                scan.positions[l[k] as usize]
+                    .distance(scan.positions[l[(k + 1) % l.len()] as usize])
+            })
+            .sum::<f32>()
     };
     // The outer border is the loop with the longest border in space.
-    let outer = loops.iter().max_by(|a, b| border_length(a).total_cmp(&border_length(b))).expect("the scan has a border").clone();
+    let outer = loops
+        .iter()
+        .max_by(|a, b| border_length(a).total_cmp(&border_length(b)))
+        .expect("the scan has a border")
+        .clone();
     let normals = scan.normals();
     let step = outer.len() / count;
     let offset = rng.below(step);
@@ -369,7 +417,11 @@ fn inject_border_strips(scan: &mut Scan, count: usize, length: usize, rng: &mut 
         let mut out = (pb - pa).cross(n).normalize_or_zero();
         // Pointing away from the surface's faces at the edge.
         let f = topology.vertex_faces(a as usize)[0] as usize;
-        let centroid = scan.triangles[f].iter().map(|&v| scan.positions[v as usize]).sum::<Vec3>() / 3.0;
+        let centroid = scan.triangles[f]
+            .iter()
+            .map(|&v| scan.positions[v as usize])
+            .sum::<Vec3>()
+            / 3.0;
         if out.dot(centroid - pa) > 0.0 {
             out = -out;
         }
@@ -404,7 +456,9 @@ fn inject_spikes(scan: &mut Scan, count: usize, rng: &mut Lcg) {
     let depth = scan.depth();
     let normals = scan.normals();
     let topology = scan.topology();
-    let near: Vec<u32> = (0..scan.positions.len() as u32).filter(|&v| (1..=2).contains(&depth[v as usize])).collect();
+    let near: Vec<u32> = (0..scan.positions.len() as u32)
+        .filter(|&v| (1..=2).contains(&depth[v as usize]))
+        .collect();
     let mut chosen: Vec<u32> = Vec::new();
     for attempt in 0.. {
         if chosen.len() == count {
@@ -413,7 +467,10 @@ fn inject_spikes(scan: &mut Scan, count: usize, rng: &mut Lcg) {
         assert!(attempt < 100_000, "no room for {count} spikes");
         let v = near[rng.below(near.len())];
         let p = scan.positions[v as usize];
-        if chosen.iter().all(|&w| scan.positions[w as usize].distance(p) > 6.0 * h) {
+        if chosen
+            .iter()
+            .all(|&w| scan.positions[w as usize].distance(p) > 6.0 * h)
+        {
             chosen.push(v);
         }
     }
@@ -458,15 +515,42 @@ fn punch_holes(scan: &mut Scan, count: usize, rings: usize, rng: &mut Lcg) -> us
 fn icosphere(r: f32, levels: usize) -> Scan {
     let t = (1.0 + 5f32.sqrt()) / 2.0;
     let mut positions: Vec<Vec3> = [
-        (-1., t, 0.), (1., t, 0.), (-1., -t, 0.), (1., -t, 0.), (0., -1., t), (0., 1., t),
-        (0., -1., -t), (0., 1., -t), (t, 0., -1.), (t, 0., 1.), (-t, 0., -1.), (-t, 0., 1.),
+        (-1., t, 0.),
+        (1., t, 0.),
+        (-1., -t, 0.),
+        (1., -t, 0.),
+        (0., -1., t),
+        (0., 1., t),
+        (0., -1., -t),
+        (0., 1., -t),
+        (t, 0., -1.),
+        (t, 0., 1.),
+        (-t, 0., -1.),
+        (-t, 0., 1.),
     ]
     .map(|(x, y, z)| Vec3::new(x, y, z).normalize())
     .to_vec();
     let mut triangles: Vec<[u32; 3]> = vec![
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
-        [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
-        [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
     ];
     for _ in 0..levels {
         let mut midpoint = std::collections::HashMap::new();
@@ -478,12 +562,19 @@ fn icosphere(r: f32, levels: usize) -> Scan {
         };
         let mut next = Vec::new();
         for [a, b, c] in triangles {
-            let (ab, bc, ca) = (mid(a, b, &mut positions), mid(b, c, &mut positions), mid(c, a, &mut positions));
+            let (ab, bc, ca) = (
+                mid(a, b, &mut positions),
+                mid(b, c, &mut positions),
+                mid(c, a, &mut positions),
+            );
             next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
         }
         triangles = next;
     }
-    let mut scan = Scan { positions: positions.iter().map(|p| *p * r).collect(), ..Default::default() };
+    let mut scan = Scan {
+        positions: positions.iter().map(|p| *p * r).collect(),
+        ..Default::default()
+    };
     for t in triangles {
         let uv = t.map(|v| Vec2::new(positions[v as usize].x, positions[v as usize].y));
         scan.push(t, uv, false);
@@ -496,7 +587,11 @@ fn grid(n: u32) -> Scan {
     let mut scan = Scan::default();
     for y in 0..n {
         for x in 0..n {
-            scan.add_vertex(Vec3::new(x as f32, y as f32, 0.1 * ((x as f32) * 0.3).sin()));
+            scan.add_vertex(Vec3::new(
+                x as f32,
+                y as f32,
+                0.1 * ((x as f32) * 0.3).sin(),
+            ));
         }
     }
     for y in 0..n - 1 {
@@ -518,7 +613,14 @@ fn clean_mesh_loses_nothing() {
     let outcome = run(&scan, &CleanupOptions::default());
     assert_eq!(outcome.true_lost, 0);
     assert_eq!(outcome.cleaned.mesh.triangle_count(), scan.triangles.len());
-    assert!(outcome.cleaned.triangle_origin.iter().enumerate().all(|(i, &o)| o == i as u32));
+    assert!(
+        outcome
+            .cleaned
+            .triangle_origin
+            .iter()
+            .enumerate()
+            .all(|(i, &o)| o == i as u32)
+    );
     assert_eq!(outcome.cleaned.report.output_boundary_loops, 1);
 }
 
@@ -529,7 +631,12 @@ fn unreferenced_vertices_are_dropped() {
     let cleaned = run(&scan, &CleanupOptions::default()).cleaned;
     assert_eq!(cleaned.mesh.vertex_count(), 144);
     assert!(cleaned.vertex_map[144..].iter().all(|&m| m == REMOVED));
-    assert!(cleaned.vertex_map[..144].iter().enumerate().all(|(i, &m)| m == i as u32));
+    assert!(
+        cleaned.vertex_map[..144]
+            .iter()
+            .enumerate()
+            .all(|(i, &m)| m == i as u32)
+    );
     assert_eq!(cleaned.report.steps[0].found, 7);
 }
 
@@ -615,7 +722,10 @@ fn comparable_fans_are_told_apart_by_their_outer_polygon() {
     let area = |range: std::ops::Range<usize>| range.map(|t| work.area(t)).sum::<f32>();
     let (skin_area, hair_area) = (area(0..6), area(6..12));
     // By area alone the hair would win; the outer polygon must decide.
-    assert!(hair_area > skin_area && hair_area < 2.0 * skin_area, "{skin_area} {hair_area}");
+    assert!(
+        hair_area > skin_area && hair_area < 2.0 * skin_area,
+        "{skin_area} {hair_area}"
+    );
     let (_, keep) = nonmanifold_vertices::resolve(&work, &CleanupOptions::default());
     assert_eq!(keep, [[true; 6], [false; 6]].concat());
 }
@@ -625,9 +735,25 @@ fn narrow_border_strips_are_cut_off() {
     let mut scan = grid(60);
     inject_border_strips(&mut scan, 4, 6, &mut Lcg(6));
     let outcome = run(&scan, &CleanupOptions::default());
-    assert!(outcome.injected_removed_fraction() >= 0.99, "{} of {}", outcome.injected_removed, outcome.injected);
-    assert!(outcome.true_lost_fraction() <= 0.005, "{} true faces lost", outcome.true_lost);
-    assert!(outcome.cleaned.report.steps.iter().any(|s| s.step == "narrow boundary strips" && s.found >= 4));
+    assert!(
+        outcome.injected_removed_fraction() >= 0.99,
+        "{} of {}",
+        outcome.injected_removed,
+        outcome.injected
+    );
+    assert!(
+        outcome.true_lost_fraction() <= 0.005,
+        "{} true faces lost",
+        outcome.true_lost
+    );
+    assert!(
+        outcome
+            .cleaned
+            .report
+            .steps
+            .iter()
+            .any(|s| s.step == "narrow boundary strips" && s.found >= 4)
+    );
 }
 
 #[test]
@@ -635,8 +761,17 @@ fn spikes_near_the_border_are_removed() {
     let Some(mut scan) = ict_head() else { return };
     inject_spikes(&mut scan, 10, &mut Lcg(7));
     let outcome = run(&scan, &CleanupOptions::default());
-    assert!(outcome.injected_removed_fraction() >= 0.99, "{} of {}", outcome.injected_removed, outcome.injected);
-    assert!(outcome.true_lost_fraction() <= 0.005, "{} true faces lost", outcome.true_lost);
+    assert!(
+        outcome.injected_removed_fraction() >= 0.99,
+        "{} of {}",
+        outcome.injected_removed,
+        outcome.injected
+    );
+    assert!(
+        outcome.true_lost_fraction() <= 0.005,
+        "{} true faces lost",
+        outcome.true_lost
+    );
 }
 
 #[test]
@@ -655,8 +790,15 @@ fn holes_are_filled_leaving_only_the_outer_border() {
     let new = cleaned.vertex_origin.iter().filter(|&&o| o == NEW).count();
     assert_eq!(new, cleaned.report.holes.vertices_added);
     let uvs = cleaned.mesh.corner_uvs().expect("UVs kept");
-    assert!(uvs.iter().all(|uv| uv.x >= 0.0 && uv.x <= 1.0 && uv.y >= 0.0 && uv.y <= 1.0));
-    assert!(cleaned.report.holes.max_patch_normal_angle_degrees < 20.0, "{:?}", cleaned.report.holes);
+    assert!(
+        uvs.iter()
+            .all(|uv| uv.x >= 0.0 && uv.x <= 1.0 && uv.y >= 0.0 && uv.y <= 1.0)
+    );
+    assert!(
+        cleaned.report.holes.max_patch_normal_angle_degrees < 20.0,
+        "{:?}",
+        cleaned.report.holes
+    );
 }
 
 #[test]
@@ -668,7 +810,12 @@ fn a_hole_in_a_sphere_is_refilled_on_the_sphere() {
     // fourth power of the cap's angle: about 4% of r at 41 degrees.
     let keep: Vec<usize> = (0..scan.triangles.len())
         .filter(|&t| {
-            let z = scan.triangles[t].iter().map(|&v| scan.positions[v as usize].z).sum::<f32>() / 3.0 / r;
+            let z = scan.triangles[t]
+                .iter()
+                .map(|&v| scan.positions[v as usize].z)
+                .sum::<f32>()
+                / 3.0
+                / r;
             z > -0.5 && z < 0.85
         })
         .collect();
@@ -681,18 +828,38 @@ fn a_hole_in_a_sphere_is_refilled_on_the_sphere() {
         .filter(|&v| cleaned.vertex_origin[v] == NEW)
         .map(|v| cleaned.mesh.positions()[v])
         .collect();
-    assert!(new.len() > 20, "the cap is refined ({} new vertices)", new.len());
-    let worst = new.iter().map(|p| (p.length() - r).abs()).fold(0.0, f32::max);
+    assert!(
+        new.len() > 20,
+        "the cap is refined ({} new vertices)",
+        new.len()
+    );
+    let worst = new
+        .iter()
+        .map(|p| (p.length() - r).abs())
+        .fold(0.0, f32::max);
     assert!(worst <= 0.02 * r, "worst radial error {worst} for r = {r}");
-    assert!(cleaned.report.holes.max_patch_normal_angle_degrees < 15.0, "{:?}", cleaned.report.holes);
+    assert!(
+        cleaned.report.holes.max_patch_normal_angle_degrees < 15.0,
+        "{:?}",
+        cleaned.report.holes
+    );
 }
 
 #[test]
 fn bad_options_are_refused() {
     let scan = grid(4);
-    let options = CleanupOptions { spike_max_angle_degrees: f32::NAN, ..Default::default() };
+    let options = CleanupOptions {
+        spike_max_angle_degrees: f32::NAN,
+        ..Default::default()
+    };
     let err = clean(&scan.mesh(), &options).unwrap_err();
-    assert!(matches!(err, CleanupError::InvalidOption { name: "spike_max_angle_degrees", .. }));
+    assert!(matches!(
+        err,
+        CleanupError::InvalidOption {
+            name: "spike_max_angle_degrees",
+            ..
+        }
+    ));
     assert!(err.to_string().contains("spike_max_angle_degrees"));
 }
 
@@ -728,7 +895,12 @@ fn every_defect_at_once_on_the_ict_head() {
         "injected removed {} of {}, true faces lost {} of {}",
         outcome.injected_removed, outcome.injected, outcome.true_lost, outcome.true_faces
     );
-    assert!(outcome.injected_removed_fraction() >= 0.99, "{} of {} injected removed", outcome.injected_removed, outcome.injected);
+    assert!(
+        outcome.injected_removed_fraction() >= 0.99,
+        "{} of {} injected removed",
+        outcome.injected_removed,
+        outcome.injected
+    );
     assert!(
         outcome.true_lost_fraction() <= 0.005,
         "{} of {} true faces lost",
@@ -744,15 +916,83 @@ fn every_defect_at_once_on_the_ict_head() {
 fn james_cleans_to_one_manifold_component() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.cache/data/menpo3d/james.obj");
     if !path.exists() {
-        eprintln!("skipped: {} not found (scripts/setup.sh downloads it)", path.display());
+        eprintln!(
+            "skipped: {} not found (scripts/setup.sh downloads it)",
+            path.display()
+        );
         return;
     }
     let mesh = read_mesh(&path).unwrap();
     let cleaned = clean(&mesh, &CleanupOptions::default()).unwrap();
     eprintln!("{}", serde_json::to_string_pretty(&cleaned.report).unwrap());
     assert_manifold_single(&cleaned);
-    assert!(cleaned.report.faces_removed_percent < 13.0, "{}", cleaned.report.faces_removed_percent);
+    assert!(
+        cleaned.report.faces_removed_percent < 13.0,
+        "{}",
+        cleaned.report.faces_removed_percent
+    );
 }
 
+/// Two half-discs of `n` triangles each around vertex 0, meeting only there (a bowtie), the
+/// second listed in reverse order.
+fn big_bowtie(n: u32) -> Mesh {
+    let mut positions = vec![Vec3::ZERO];
+    let mut triangles = Vec::new();
+    for (side, z) in [(1.0f32, 0.0f32), (-1.0, 0.5)] {
+        let first = positions.len() as u32;
+        positions.extend((0..=n).map(|i| {
+            let a = std::f32::consts::PI * i as f32 / n as f32;
+            Vec3::new(a.cos(), side * a.sin(), z)
+        }));
+        let fan: Vec<[u32; 3]> = (0..n).map(|i| [0, first + i, first + i + 1]).collect();
+        if side > 0.0 {
+            triangles.extend(fan);
+        } else {
+            triangles.extend(fan.into_iter().rev());
+        }
+    }
+    Mesh::from_triangles(positions, &triangles).unwrap()
+}
 
+#[test]
+fn a_bowtie_of_big_fans_is_resolved_in_bounded_time() {
+    // The fans at a vertex were found by a label sweep repeated until stable: each sweep
+    // quadratic in the vertex's face count, and as many sweeps as the fan is long when its
+    // triangles come in reverse order. The step alone (in `clean` the smaller component goes
+    // first, so no bowtie of two islands reaches it).
+    let work = Work::from_mesh(&big_bowtie(20_000));
+    let started = std::time::Instant::now();
+    let (found, keep) = nonmanifold_vertices::resolve(&work, &CleanupOptions::default());
+    assert_eq!(found, 1);
+    assert_eq!(
+        keep.iter().filter(|&&k| !k).count(),
+        20_000,
+        "one fan loses its triangles"
+    );
+    let seconds = started.elapsed().as_secs_f64();
+    assert!(seconds < 30.0, "took {seconds:.1} s");
+}
 
+#[test]
+fn spikes_next_to_a_vertex_with_thousands_of_faces_take_bounded_time() {
+    // Every triangle of a fan touches its centre, so each one's neighbours were all of them,
+    // deduplicated by a linear scan and ranked by a quadratic medoid: cubic, a fan of 4000
+    // triangles (a fan-filled cap) took two minutes in a test build.
+    let n = 4000u32;
+    let mut positions = vec![Vec3::ZERO];
+    positions.extend((0..=n).map(|i| {
+        let a = std::f32::consts::PI * i as f32 / n as f32;
+        Vec3::new(a.cos(), a.sin(), 0.0)
+    }));
+    let fan: Vec<[u32; 3]> = (0..n).map(|i| [0, i + 1, i + 2]).collect();
+    let mesh = Mesh::from_triangles(positions, &fan).unwrap();
+    let started = std::time::Instant::now();
+    let cleaned = clean(&mesh, &CleanupOptions::default()).unwrap();
+    assert_eq!(
+        cleaned.mesh.triangle_count(),
+        n as usize,
+        "a flat fan has no spikes"
+    );
+    let seconds = started.elapsed().as_secs_f64();
+    assert!(seconds < 30.0, "took {seconds:.1} s");
+}

@@ -31,7 +31,12 @@ pub fn compact(work: &mut Work) -> Vec<u32> {
         }
     }
     fn keep<T: Copy>(items: &[T], used: &[bool]) -> Vec<T> {
-        items.iter().zip(used).filter(|&(_, &u)| u).map(|(x, _)| *x).collect()
+        items
+            .iter()
+            .zip(used)
+            .filter(|&(_, &u)| u)
+            .map(|(x, _)| *x)
+            .collect()
     }
     work.positions = keep(&work.positions, &used);
     work.vertex_origin = keep(&work.vertex_origin, &used);

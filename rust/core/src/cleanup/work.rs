@@ -30,7 +30,10 @@ pub struct Work {
 impl Work {
     pub fn from_mesh(mesh: &Mesh) -> Self {
         let uvs = mesh.corner_uvs().map(|uvs| {
-            mesh.triangle_corners().iter().map(|c| c.map(|k| uvs[k as usize])).collect()
+            mesh.triangle_corners()
+                .iter()
+                .map(|c| c.map(|k| uvs[k as usize]))
+                .collect()
         });
         Self {
             positions: mesh.positions().to_vec(),
@@ -43,7 +46,8 @@ impl Work {
     }
 
     pub fn topology(&self) -> &Topology {
-        self.topology.get_or_init(|| Topology::new(self.positions.len(), &self.triangles))
+        self.topology
+            .get_or_init(|| Topology::new(self.positions.len(), &self.triangles))
     }
 
     /// Topology of the triangles still alive, with the working index of each of its faces.
@@ -51,11 +55,19 @@ impl Work {
     /// per working triangle.
     pub fn alive_topology(&self, alive: &[bool]) -> (Cow<'_, Topology>, Vec<u32>) {
         if alive.iter().all(|&a| a) {
-            return (Cow::Borrowed(self.topology()), (0..self.triangles.len() as u32).collect());
+            return (
+                Cow::Borrowed(self.topology()),
+                (0..self.triangles.len() as u32).collect(),
+            );
         }
-        let index: Vec<u32> = (0..self.triangles.len() as u32).filter(|&t| alive[t as usize]).collect();
+        let index: Vec<u32> = (0..self.triangles.len() as u32)
+            .filter(|&t| alive[t as usize])
+            .collect();
         let triangles: Vec<[u32; 3]> = index.iter().map(|&t| self.triangles[t as usize]).collect();
-        (Cow::Owned(Topology::new(self.positions.len(), &triangles)), index)
+        (
+            Cow::Owned(Topology::new(self.positions.len(), &triangles)),
+            index,
+        )
     }
 
     /// Keeps the triangles whose flag is set, in order.
@@ -127,7 +139,10 @@ impl Work {
     /// The working mesh as a checked triangle mesh, UVs per corner.
     pub fn to_mesh(&self) -> Result<Mesh, MeshError> {
         let polygons = Polygons::from_triangles(&self.triangles);
-        let uvs = self.uvs.as_ref().map(|uvs| uvs.iter().flatten().copied().collect());
+        let uvs = self
+            .uvs
+            .as_ref()
+            .map(|uvs| uvs.iter().flatten().copied().collect());
         Mesh::from_polygons(self.positions.clone(), polygons, uvs)
     }
 }

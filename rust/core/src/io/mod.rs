@@ -34,11 +34,16 @@ pub enum Format {
 impl Format {
     /// The format a path's extension names (case-insensitive); PLY is written binary.
     pub fn from_path(path: &Path) -> Result<Self, FileError> {
-        let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        let extension = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
         match extension.as_deref() {
             Some("obj") => Ok(Format::Obj),
             Some("ply") => Ok(Format::Ply(PlyEncoding::default())),
-            _ => Err(FileError::UnsupportedFormat { path: path.to_owned() }),
+            _ => Err(FileError::UnsupportedFormat {
+                path: path.to_owned(),
+            }),
         }
     }
 }
@@ -47,7 +52,11 @@ impl Format {
 pub fn read_mesh(path: impl AsRef<Path>) -> Result<Mesh, FileError> {
     let path = path.as_ref();
     let format = Format::from_path(path)?;
-    let bytes = fs::read(path).map_err(|source| FileError::Io { action: "read", path: path.into(), source })?;
+    let bytes = fs::read(path).map_err(|source| FileError::Io {
+        action: "read",
+        path: path.into(),
+        source,
+    })?;
     parse_mesh(&bytes, format, path)
 }
 
@@ -57,14 +66,22 @@ pub fn parse_mesh(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh, Fil
         return Err(FileError::Empty { path: path.into() });
     }
     let raw = match format {
-        Format::Obj => obj::parse(bytes)
-            .map_err(|e| FileError::Obj { path: path.into(), line: e.line, message: e.message })?,
-        Format::Ply(_) => {
-            ply::parse(bytes).map_err(|message| FileError::Ply { path: path.into(), message })?
-        }
+        Format::Obj => obj::parse(bytes).map_err(|e| FileError::Obj {
+            path: path.into(),
+            line: e.line,
+            message: e.message,
+        })?,
+        Format::Ply(_) => ply::parse(bytes).map_err(|message| FileError::Ply {
+            path: path.into(),
+            message,
+        })?,
     };
-    Mesh::from_polygons(raw.positions, raw.polygons, raw.corner_uvs)
-        .map_err(|source| FileError::Mesh { path: path.into(), source })
+    Mesh::from_polygons(raw.positions, raw.polygons, raw.corner_uvs).map_err(|source| {
+        FileError::Mesh {
+            path: path.into(),
+            source,
+        }
+    })
 }
 
 /// Writes a mesh in the given format, atomically.
@@ -81,7 +98,11 @@ pub fn write_atomically(
     path: &Path,
     fill: impl FnOnce(&mut BufWriter<fs::File>) -> std::io::Result<()>,
 ) -> Result<(), FileError> {
-    let io_error = |source| FileError::Io { action: "write", path: path.into(), source };
+    let io_error = |source| FileError::Io {
+        action: "write",
+        path: path.into(),
+        source,
+    };
     let temporary = temporary_sibling(path);
     let result = (|| {
         let mut out = BufWriter::new(fs::File::create(&temporary)?);
@@ -98,7 +119,10 @@ pub fn write_atomically(
 }
 
 fn temporary_sibling(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     path.with_file_name(format!(".{name}.{}.partial", std::process::id()))
 }
 

@@ -12,7 +12,6 @@ use glam::{Vec2, Vec3};
 use super::RawMesh;
 use crate::mesh::{Mesh, Polygons};
 
-
 /// A parse failure at a 1-based line.
 pub(crate) struct ObjSyntaxError {
     pub line: usize,
@@ -29,8 +28,12 @@ pub(crate) fn parse(text: &[u8]) -> Result<RawMesh, ObjSyntaxError> {
     let mut face_uvs = Vec::new();
 
     for (number, line) in logical_lines(text) {
-        let fail = |message: String| ObjSyntaxError { line: number, message };
-        let line = std::str::from_utf8(&line).map_err(|_| fail("is not valid UTF-8 text".into()))?;
+        let fail = |message: String| ObjSyntaxError {
+            line: number,
+            message,
+        };
+        let line =
+            std::str::from_utf8(&line).map_err(|_| fail("is not valid UTF-8 text".into()))?;
         let line = line.split('#').next().unwrap_or("");
         let mut words = line.split_ascii_whitespace();
         match words.next() {
@@ -38,7 +41,10 @@ pub(crate) fn parse(text: &[u8]) -> Result<RawMesh, ObjSyntaxError> {
             Some("vt") => {
                 // "vt u" alone is legal (1D textures); v defaults to 0.
                 let u = parse_float(words.next(), "u").map_err(fail)?;
-                let v = words.next().map_or(Ok(0.0), |w| parse_float(Some(w), "v")).map_err(fail)?;
+                let v = words
+                    .next()
+                    .map_or(Ok(0.0), |w| parse_float(Some(w), "v"))
+                    .map_err(fail)?;
                 uvs.push(Vec2::new(u, v));
             }
             Some("f") => {
@@ -50,7 +56,10 @@ pub(crate) fn parse(text: &[u8]) -> Result<RawMesh, ObjSyntaxError> {
                     face_uvs.push(vt);
                 }
                 if face.len() < 3 {
-                    return Err(fail(format!("a face needs at least 3 corners, this one has {}", face.len())));
+                    return Err(fail(format!(
+                        "a face needs at least 3 corners, this one has {}",
+                        face.len()
+                    )));
                 }
                 polygons.push(&face);
                 corner_uv_refs.extend_from_slice(&face_uvs);
@@ -64,7 +73,11 @@ pub(crate) fn parse(text: &[u8]) -> Result<RawMesh, ObjSyntaxError> {
         .map(|r| r.map(|i| uvs[i as usize]))
         .collect::<Option<Vec<Vec2>>>()
         .filter(|c| !c.is_empty());
-    Ok(RawMesh { positions, polygons, corner_uvs })
+    Ok(RawMesh {
+        positions,
+        polygons,
+        corner_uvs,
+    })
 }
 
 /// Lines with their 1-based numbers, a trailing backslash joining a line to the next.
@@ -94,10 +107,13 @@ fn logical_lines(text: &[u8]) -> impl Iterator<Item = (usize, std::borrow::Cow<'
 
 fn parse_float(word: Option<&str>, what: &str) -> Result<f32, String> {
     let word = word.ok_or_else(|| format!("missing coordinate {what}"))?;
-    word.parse::<f32>().map_err(|_| format!("'{word}' is not a number"))
+    word.parse::<f32>()
+        .map_err(|_| format!("'{word}' is not a number"))
 }
 
-fn parse_floats<'a, const N: usize>(words: &mut impl Iterator<Item = &'a str>) -> Result<[f32; N], String> {
+fn parse_floats<'a, const N: usize>(
+    words: &mut impl Iterator<Item = &'a str>,
+) -> Result<[f32; N], String> {
     const AXES: [&str; 3] = ["x", "y", "z"];
     let mut out = [0.0; N];
     for (i, slot) in out.iter_mut().enumerate() {
@@ -107,13 +123,20 @@ fn parse_floats<'a, const N: usize>(words: &mut impl Iterator<Item = &'a str>) -
 }
 
 /// One face corner `v[/vt[/vn]]` as 0-based vertex and UV indices.
-fn parse_corner(word: &str, vertex_count: usize, uv_count: usize) -> Result<(u32, Option<u32>), String> {
+fn parse_corner(
+    word: &str,
+    vertex_count: usize,
+    uv_count: usize,
+) -> Result<(u32, Option<u32>), String> {
     let mut parts = word.split('/');
     let v = resolve(parts.next().unwrap_or(""), vertex_count, "vertex")?
         .ok_or_else(|| format!("face corner '{word}' has no vertex"))?;
     let vt = resolve(parts.next().unwrap_or(""), uv_count, "texture coordinate")?;
     if let Some(vt) = vt.filter(|&vt| vt as usize >= uv_count) {
-        return Err(format!("texture coordinate {} is used before it is defined", vt + 1));
+        return Err(format!(
+            "texture coordinate {} is used before it is defined",
+            vt + 1
+        ));
     }
     Ok((v, vt))
 }
@@ -123,7 +146,9 @@ fn resolve(text: &str, count: usize, what: &str) -> Result<Option<u32>, String> 
     if text.is_empty() {
         return Ok(None);
     }
-    let n: i64 = text.parse().map_err(|_| format!("'{text}' is not a {what} index"))?;
+    let n: i64 = text
+        .parse()
+        .map_err(|_| format!("'{text}' is not a {what} index"))?;
     let index = match n {
         0 => return Err(format!("{what} index 0 is invalid: OBJ indices start at 1")),
         n if n > 0 => n - 1,

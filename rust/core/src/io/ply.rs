@@ -175,10 +175,18 @@ impl PropertyAccess for Skipped {
 
 pub(crate) fn parse(source: impl BufRead) -> Result<RawMesh, String> {
     let mut reader = Reader::new(source);
-    let header = Parser::<VertexRow>::new().read_header(&mut reader).map_err(|e| e.to_string())?;
+    let header = Parser::<VertexRow>::new()
+        .read_header(&mut reader)
+        .map_err(|e| e.to_string())?;
+    check_elements(&header)?;
     let mut vertices = Vec::new();
     let mut faces = Vec::new();
     for (name, element) in &header.elements {
+        if element.properties.is_empty() && header.encoding != Encoding::Ascii {
+            // Rows of nothing take no bytes: there is nothing to read, however many the
+            // header declares (reading them one by one took minutes for a count of 4e10).
+            continue;
+        }
         let result = match name.as_str() {
             "vertex" => Parser::<VertexRow>::new()
                 .read_payload_for_element(&mut reader, element, &header)
@@ -198,6 +206,29 @@ pub(crate) fn parse(source: impl BufRead) -> Result<RawMesh, String> {
     rows_to_mesh_data(vertices, faces)
 }
 
+/// Rows are made in memory before their bytes are read, so a vertex or face element whose
+/// rows hold nothing fidmark reads would turn a tiny file declaring billions of them into
+/// billions of empty rows (an allocation failure that aborts the process). Such a header is
+/// refused instead: it cannot describe a mesh.
+fn check_elements(header: &Header) -> Result<(), String> {
+    for (name, element) in &header.elements {
+        if element.count == 0 {
+            continue;
+        }
+        let has = |property: &str| element.properties.contains_key(property);
+        match name.as_str() {
+            "vertex" if !(has("x") && has("y") && has("z")) => {
+                return Err("the 'vertex' element lacks one of the properties x, y and z".into());
+            }
+            "face" if !(has("vertex_indices") || has("vertex_index")) => {
+                return Err("the 'face' element has no 'vertex_indices' property".into());
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
 /// Short reads surface as "failed to fill whole buffer"; say what that means for a PLY.
 fn describe(message: &str) -> String {
     if message.contains("fill whole buffer") || message.contains("Unexpected end") {
@@ -212,7 +243,10 @@ fn rows_to_mesh_data(vertices: Vec<VertexRow>, faces: Vec<FaceRow>) -> Result<Ra
     let vertex_uvs = vertices.iter().all(|v| v.has_uv) && !vertices.is_empty();
     let mut polygons = Polygons::default();
     let mut corner_uvs = Vec::new();
-    let face_uvs = faces.iter().all(|f| f.texcoord.len() == 2 * f.vertices.len()) && !faces.is_empty();
+    let face_uvs = faces
+        .iter()
+        .all(|f| f.texcoord.len() == 2 * f.vertices.len())
+        && !faces.is_empty();
     for (index, face) in faces.iter().enumerate() {
         let as_u32: Result<Vec<u32>, String> = face
             .vertices
@@ -225,7 +259,11 @@ fn rows_to_mesh_data(vertices: Vec<VertexRow>, faces: Vec<FaceRow>) -> Result<Ra
             .collect();
         let as_u32 = as_u32?;
         if face_uvs {
-            corner_uvs.extend(face.texcoord.chunks_exact(2).map(|uv| Vec2::new(uv[0], uv[1])));
+            corner_uvs.extend(
+                face.texcoord
+                    .chunks_exact(2)
+                    .map(|uv| Vec2::new(uv[0], uv[1])),
+            );
         } else if vertex_uvs {
             corner_uvs.extend(as_u32.iter().map(|&v| Vec2::from(vertices[v as usize].uv)));
         }
@@ -233,35 +271,56 @@ fn rows_to_mesh_data(vertices: Vec<VertexRow>, faces: Vec<FaceRow>) -> Result<Ra
     }
     let positions = vertices.iter().map(|v| Vec3::from(v.position)).collect();
     let corner_uvs = (face_uvs || vertex_uvs).then_some(corner_uvs);
-    Ok(RawMesh { positions, polygons, corner_uvs })
+    Ok(RawMesh {
+        positions,
+        polygons,
+        corner_uvs,
+    })
 }
 
-pub(crate) fn write(mesh: &Mesh, encoding: PlyEncoding, out: &mut impl Write) -> Result<(), String> {
+pub(crate) fn write(
+    mesh: &Mesh,
+    encoding: PlyEncoding,
+    out: &mut impl Write,
+) -> Result<(), String> {
     let polygons = mesh.polygons();
     let mut header = Header::new();
     header.encoding = match encoding {
         PlyEncoding::Ascii => Encoding::Ascii,
         PlyEncoding::BinaryLittleEndian => Encoding::BinaryLittleEndian,
     };
-    header.comments.push(format!("written by fidmark {}", env!("CARGO_PKG_VERSION")));
+    header
+        .comments
+        .push(format!("written by fidmark {}", env!("CARGO_PKG_VERSION")));
 
     let mut vertex = ElementDef::new("vertex".into());
     for axis in ["x", "y", "z"] {
-        vertex.properties.add(PropertyDef::new(axis.into(), PropertyType::Scalar(ScalarType::Float)));
+        vertex.properties.add(PropertyDef::new(
+            axis.into(),
+            PropertyType::Scalar(ScalarType::Float),
+        ));
     }
     vertex.count = mesh.vertex_count();
     header.elements.add(vertex);
 
     // uchar counts hold up to 255 corners; wider polygons need a wider count type.
     let longest = polygons.loop_total.iter().copied().max().unwrap_or(0);
-    let count_type = if longest > 255 { ScalarType::UInt } else { ScalarType::UChar };
+    let count_type = if longest > 255 {
+        ScalarType::UInt
+    } else {
+        ScalarType::UChar
+    };
     let mut face = ElementDef::new("face".into());
     face.properties.add(PropertyDef::new(
         "vertex_indices".into(),
         PropertyType::List(count_type.clone(), ScalarType::UInt),
     ));
     if mesh.corner_uvs().is_some() {
-        let count_type = if 2 * longest > 255 { ScalarType::UInt } else { ScalarType::UChar };
+        let count_type = if 2 * longest > 255 {
+            ScalarType::UInt
+        } else {
+            ScalarType::UChar
+        };
         face.properties.add(PropertyDef::new(
             "texcoord".into(),
             PropertyType::List(count_type, ScalarType::Float),
@@ -273,20 +332,30 @@ pub(crate) fn write(mesh: &Mesh, encoding: PlyEncoding, out: &mut impl Write) ->
     let vertex_rows: Vec<VertexRow> = mesh
         .positions()
         .iter()
-        .map(|p| VertexRow { position: p.to_array(), ..Default::default() })
+        .map(|p| VertexRow {
+            position: p.to_array(),
+            ..Default::default()
+        })
         .collect();
     let face_rows: Vec<FaceOut> = (0..polygons.len())
         .map(|p| FaceOut {
             vertices: polygons.vertices(p),
             texcoord: mesh
                 .corner_uvs()
-                .map(|uvs| uvs[polygons.corner_range(p)].iter().flat_map(|uv| uv.to_array()).collect())
+                .map(|uvs| {
+                    uvs[polygons.corner_range(p)]
+                        .iter()
+                        .flat_map(|uv| uv.to_array())
+                        .collect()
+                })
                 .unwrap_or_default(),
         })
         .collect();
 
     let err = |e: std::io::Error| e.to_string();
-    Writer::<VertexRow>::new().write_header(out, &header).map_err(err)?;
+    Writer::<VertexRow>::new()
+        .write_header(out, &header)
+        .map_err(err)?;
     Writer::<VertexRow>::new()
         .write_payload_of_element(out, &vertex_rows, &header.elements["vertex"], &header)
         .map_err(err)?;

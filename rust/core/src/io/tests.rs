@@ -6,7 +6,11 @@ fn obj(text: &str) -> Result<Mesh, FileError> {
 }
 
 fn ply(bytes: &[u8]) -> Result<Mesh, FileError> {
-    parse_mesh(bytes, Format::Ply(PlyEncoding::Ascii), Path::new("scan.ply"))
+    parse_mesh(
+        bytes,
+        Format::Ply(PlyEncoding::Ascii),
+        Path::new("scan.ply"),
+    )
 }
 
 const QUAD_WITH_UVS: &str = "\
@@ -42,9 +46,16 @@ fn obj_keeps_polygons_uvs_and_vertex_order() {
 #[test]
 fn obj_errors_name_file_and_line() {
     let err = obj("v 0 0 0\nv 1 0 0\nv 0 1 nan-ish\nf 1 2 3\n").unwrap_err();
-    assert_eq!(err.to_string(), "scan.obj, line 3: 'nan-ish' is not a number");
+    assert_eq!(
+        err.to_string(),
+        "scan.obj, line 3: 'nan-ish' is not a number"
+    );
     let err = obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 0\n").unwrap_err();
-    assert!(err.to_string().contains("line 4: vertex index 0 is invalid"), "{err}");
+    assert!(
+        err.to_string()
+            .contains("line 4: vertex index 0 is invalid"),
+        "{err}"
+    );
     let err = obj("v 0 0 0\nv 1 0 0\nf 1 2\n").unwrap_err();
     assert!(err.to_string().contains("at least 3 corners"), "{err}");
 }
@@ -52,11 +63,26 @@ fn obj_errors_name_file_and_line() {
 #[test]
 fn obj_mesh_errors_come_through_with_the_file_name() {
     let err = obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n").unwrap_err();
-    assert_eq!(err.to_string(), "scan.obj: polygon 0 refers to vertex 8 but the mesh has 3 vertices");
+    assert_eq!(
+        err.to_string(),
+        "scan.obj: polygon 0 refers to vertex 8 but the mesh has 3 vertices"
+    );
     let err = obj("v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n").unwrap_err();
-    assert!(matches!(err, FileError::Mesh { source: MeshError::NonFiniteVertex { vertex: 1, .. }, .. }));
+    assert!(matches!(
+        err,
+        FileError::Mesh {
+            source: MeshError::NonFiniteVertex { vertex: 1, .. },
+            ..
+        }
+    ));
     let err = obj("v 0 0 0\n").unwrap_err();
-    assert!(matches!(err, FileError::Mesh { source: MeshError::NoFaces, .. }));
+    assert!(matches!(
+        err,
+        FileError::Mesh {
+            source: MeshError::NoFaces,
+            ..
+        }
+    ));
     let err = obj("").unwrap_err();
     assert_eq!(err.to_string(), "scan.obj is empty");
 }
@@ -66,7 +92,10 @@ fn obj_round_trip_is_identical() {
     let mesh = obj(QUAD_WITH_UVS).unwrap();
     let mut bytes = Vec::new();
     obj::write(&mesh, &mut bytes).unwrap();
-    assert_eq!(parse_mesh(&bytes, Format::Obj, Path::new("x.obj")).unwrap(), mesh);
+    assert_eq!(
+        parse_mesh(&bytes, Format::Obj, Path::new("x.obj")).unwrap(),
+        mesh
+    );
 }
 
 #[test]
@@ -104,12 +133,67 @@ fn truncated_ply_is_reported_not_panicked() {
 }
 
 #[test]
+fn ply_rows_without_properties_cost_nothing() {
+    // Found by fuzzing (a slow unit, then its variants): 60-byte headers declaring billions
+    // of rows that hold nothing. A vertex or face element like that made billions of empty
+    // rows (the allocation failure aborted the process); any other element was read row by
+    // row for minutes.
+    let binary = |elements: &str| {
+        format!("ply\nformat binary_little_endian 1.0\n{elements}end_header\n").into_bytes()
+    };
+    let xyz = "property float x\nproperty float y\nproperty float z\n";
+    let started = std::time::Instant::now();
+    let err = ply(&binary("element vertex 3000000000\n")).unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("lacks one of the properties x, y and z"),
+        "{err}"
+    );
+    let err = ply(&binary(&format!(
+        "element vertex 3\n{xyz}element face 3000000000\n"
+    )))
+    .unwrap_err();
+    assert!(
+        err.to_string().contains("no 'vertex_indices' property"),
+        "{err}"
+    );
+    let mut file = binary(&format!(
+        "element vertex 3\n{xyz}element junk 42949672952\n\
+         element face 1\nproperty list uchar int vertex_indices\n"
+    ));
+    for p in [[0f32, 0., 0.], [1., 0., 0.], [0., 1., 0.]] {
+        file.extend(p.iter().flat_map(|c| c.to_le_bytes()));
+    }
+    file.push(3);
+    file.extend([0i32, 1, 2].iter().flat_map(|i| i.to_le_bytes()));
+    assert_eq!(ply(&file).unwrap().triangle_count(), 1);
+    assert!(
+        started.elapsed().as_secs() < 5,
+        "took {:?}",
+        started.elapsed()
+    );
+    // An element with no rows needs no properties.
+    let mut empty = binary(&format!("element vertex 3\n{xyz}element face 0\n"));
+    empty.extend([0u8; 36]);
+    assert!(matches!(
+        ply(&empty).unwrap_err(),
+        FileError::Mesh {
+            source: MeshError::NoFaces,
+            ..
+        }
+    ));
+}
+
+#[test]
 fn ply_face_out_of_range_is_reported() {
     let text = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
 property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\
 0 0 0\n1 0 0\n0 1 0\n3 0 1 -2\n";
     let err = ply(text).unwrap_err();
-    assert_eq!(err.to_string(), "scan.ply: face 0 refers to vertex -2 but the file has 3 vertices");
+    assert_eq!(
+        err.to_string(),
+        "scan.ply: face 0 refers to vertex -2 but the file has 3 vertices"
+    );
 }
 
 #[test]
@@ -121,8 +205,15 @@ fn writes_are_atomic_and_leave_no_partial_file() {
     assert_eq!(read_mesh(&target).unwrap(), mesh);
     let failed = write_atomically(&target, |_| Err(std::io::Error::other("disk full")));
     assert!(failed.is_err());
-    assert_eq!(read_mesh(&target).unwrap(), mesh, "the old file is untouched");
-    let names: Vec<_> = fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(
+        read_mesh(&target).unwrap(),
+        mesh,
+        "the old file is untouched"
+    );
+    let names: Vec<_> = fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     assert_eq!(names.len(), 1, "no partial file is left: {names:?}");
 }
 
@@ -131,5 +222,9 @@ fn unknown_extension_and_missing_file() {
     let err = read_mesh("scan.stl").unwrap_err();
     assert!(err.to_string().contains("unsupported file type"), "{err}");
     let err = read_mesh("/nonexistent/scan.obj").unwrap_err();
-    assert!(err.to_string().starts_with("cannot read /nonexistent/scan.obj"), "{err}");
+    assert!(
+        err.to_string()
+            .starts_with("cannot read /nonexistent/scan.obj"),
+        "{err}"
+    );
 }

@@ -93,10 +93,16 @@ pub(super) const UNITS: &str = "m";
 pub(super) const COORDINATES: &str = "Z up, face toward -Y, X toward the actor's left";
 
 pub(super) fn read(path: &Path) -> Result<Template, TemplateError> {
-    let io_error = |source| TemplateError::Io { path: path.into(), source };
+    let io_error = |source| TemplateError::Io {
+        path: path.into(),
+        source,
+    };
     let size = std::fs::metadata(path).map_err(io_error)?.len();
     if size > MAX_FILE_BYTES {
-        return Err(TemplateError::TooLarge { bytes: size, limit: MAX_FILE_BYTES });
+        return Err(TemplateError::TooLarge {
+            bytes: size,
+            limit: MAX_FILE_BYTES,
+        });
     }
     let text = std::fs::read_to_string(path).map_err(io_error)?;
     parse(&text)
@@ -104,18 +110,28 @@ pub(super) fn read(path: &Path) -> Result<Template, TemplateError> {
 
 pub(super) fn parse(text: &str) -> Result<Template, TemplateError> {
     if text.len() as u64 > MAX_FILE_BYTES {
-        return Err(TemplateError::TooLarge { bytes: text.len() as u64, limit: MAX_FILE_BYTES });
+        return Err(TemplateError::TooLarge {
+            bytes: text.len() as u64,
+            limit: MAX_FILE_BYTES,
+        });
     }
-    let header: Header = serde_json::from_str(text).map_err(|e| TemplateError::Json(e.to_string()))?;
+    let header: Header =
+        serde_json::from_str(text).map_err(|e| TemplateError::Json(e.to_string()))?;
     if header.format.as_deref() != Some(FORMAT) {
         return Err(TemplateError::NotATemplate);
     }
     match header.version {
         Some(VERSION) => {}
-        Some(version) => return Err(TemplateError::UnknownVersion { version, known: VERSION }),
+        Some(version) => {
+            return Err(TemplateError::UnknownVersion {
+                version,
+                known: VERSION,
+            });
+        }
         None => return Err(TemplateError::Json("missing field `version`".into())),
     }
-    let file: TemplateFile = serde_json::from_str(text).map_err(|e| TemplateError::Json(e.to_string()))?;
+    let file: TemplateFile =
+        serde_json::from_str(text).map_err(|e| TemplateError::Json(e.to_string()))?;
     from_file(file)
 }
 
@@ -135,7 +151,10 @@ fn from_file(file: TemplateFile) -> Result<Template, TemplateError> {
                 .into_iter()
                 .map(|p| {
                     let (point, fiducials) = point(p);
-                    Marker { point, fiducials: fiducials.unwrap_or_default() }
+                    Marker {
+                        point,
+                        fiducials: fiducials.unwrap_or_default(),
+                    }
                 })
                 .collect(),
         })
@@ -169,18 +188,35 @@ fn point(p: PointFile) -> (SurfacePoint, Option<Vec<String>>) {
 }
 
 fn decode_mesh(mesh: &MeshFile) -> Result<Mesh, TemplateError> {
-    let positions: Vec<f32> = decode_array(&mesh.positions, "positions", mesh.vertex_count.checked_mul(3))?;
-    let triangles: Vec<u32> = decode_array(&mesh.triangles, "triangles", mesh.triangle_count.checked_mul(3))?;
+    let positions: Vec<f32> = decode_array(
+        &mesh.positions,
+        "positions",
+        mesh.vertex_count.checked_mul(3),
+    )?;
+    let triangles: Vec<u32> = decode_array(
+        &mesh.triangles,
+        "triangles",
+        mesh.triangle_count.checked_mul(3),
+    )?;
     let positions = positions.chunks_exact(3).map(Vec3::from_slice).collect();
-    let triangles: Vec<[u32; 3]> = triangles.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+    let triangles: Vec<[u32; 3]> = triangles
+        .chunks_exact(3)
+        .map(|t| [t[0], t[1], t[2]])
+        .collect();
     Mesh::from_triangles(positions, &triangles).map_err(TemplateError::Mesh)
 }
 
 /// A base64 little-endian array of exactly `expected` 4-byte values (`None`: a count too
 /// large to hold).
-fn decode_array<T: bytemuck::Pod>(text: &str, what: &'static str, expected: Option<usize>) -> Result<Vec<T>, TemplateError> {
+fn decode_array<T: bytemuck::Pod>(
+    text: &str,
+    what: &'static str,
+    expected: Option<usize>,
+) -> Result<Vec<T>, TemplateError> {
     // Checked before decoding, so a hostile count cannot make us allocate.
-    let expected_bytes = expected.and_then(|n| n.checked_mul(4)).filter(|&b| b as u64 <= MAX_FILE_BYTES);
+    let expected_bytes = expected
+        .and_then(|n| n.checked_mul(4))
+        .filter(|&b| b as u64 <= MAX_FILE_BYTES);
     let decoded_len = text.len() / 4 * 3;
     let Some(expected_bytes) = expected_bytes.filter(|&b| decoded_len.abs_diff(b) <= 2) else {
         return Err(TemplateError::MeshData {
@@ -188,9 +224,10 @@ fn decode_array<T: bytemuck::Pod>(text: &str, what: &'static str, expected: Opti
             message: "its count does not match the data it holds".into(),
         });
     };
-    let bytes = BASE64
-        .decode(text)
-        .map_err(|e| TemplateError::MeshData { what, message: format!("not valid base64: {e}") })?;
+    let bytes = BASE64.decode(text).map_err(|e| TemplateError::MeshData {
+        what,
+        message: format!("not valid base64: {e}"),
+    })?;
     if bytes.len() != expected_bytes {
         return Err(TemplateError::MeshData {
             what,
@@ -238,7 +275,11 @@ fn to_file(template: &Template) -> TemplateFile {
             tool: template.provenance.tool.clone(),
             notes: template.provenance.notes.clone(),
         },
-        fiducials: template.fiducials.iter().map(|f| point_file(f, None)).collect(),
+        fiducials: template
+            .fiducials
+            .iter()
+            .map(|f| point_file(f, None))
+            .collect(),
         marker_sets: template
             .marker_sets
             .iter()
@@ -246,7 +287,11 @@ fn to_file(template: &Template) -> TemplateFile {
                 name: set.name.clone(),
                 description: set.description.clone(),
                 min_spacing: set.min_spacing,
-                markers: set.markers.iter().map(|m| point_file(&m.point, Some(&m.fiducials))).collect(),
+                markers: set
+                    .markers
+                    .iter()
+                    .map(|m| point_file(&m.point, Some(&m.fiducials)))
+                    .collect(),
             })
             .collect(),
         mesh: MeshFile {
@@ -266,5 +311,6 @@ pub(super) fn render(template: &Template) -> String {
 
 pub(super) fn write(template: &Template, path: &Path) -> Result<(), TemplateError> {
     let text = render(template);
-    write_atomically(path, |out| std::io::Write::write_all(out, text.as_bytes())).map_err(TemplateError::Write)
+    write_atomically(path, |out| std::io::Write::write_all(out, text.as_bytes()))
+        .map_err(TemplateError::Write)
 }

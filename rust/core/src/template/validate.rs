@@ -21,7 +21,10 @@ const POSITION_SLACK: f32 = 1e-4;
 #[derive(Debug, Error)]
 pub enum TemplateError {
     #[error("cannot read template {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
 
     #[error("{0}")]
     Write(FileError),
@@ -42,10 +45,16 @@ pub enum TemplateError {
     UnknownVersion { version: u32, known: u32 },
 
     #[error("template units must be \"{expected}\", found \"{found}\"")]
-    Units { found: String, expected: &'static str },
+    Units {
+        found: String,
+        expected: &'static str,
+    },
 
     #[error("template coordinates must be \"{expected}\", found \"{found}\"")]
-    Coordinates { found: String, expected: &'static str },
+    Coordinates {
+        found: String,
+        expected: &'static str,
+    },
 
     #[error("template mesh {what}: {message}")]
     MeshData { what: &'static str, message: String },
@@ -54,32 +63,54 @@ pub enum TemplateError {
     Mesh(MeshError),
 
     #[error("{what} \"{name}\": {message}")]
-    Point { what: String, name: String, message: String },
+    Point {
+        what: String,
+        name: String,
+        message: String,
+    },
 
     #[error("{what} \"{name}\" appears more than once")]
     DuplicateName { what: String, name: String },
 
-    #[error("marker \"{marker}\" of set \"{set}\" refers to fiducial \"{fiducial}\", which the template does not have")]
-    UnknownFiducial { set: String, marker: String, fiducial: String },
+    #[error(
+        "marker \"{marker}\" of set \"{set}\" refers to fiducial \"{fiducial}\", which the template does not have"
+    )]
+    UnknownFiducial {
+        set: String,
+        marker: String,
+        fiducial: String,
+    },
 }
 
 pub(super) fn conventions(units: &str, coordinates: &str) -> Result<(), TemplateError> {
     if units != UNITS {
-        return Err(TemplateError::Units { found: units.into(), expected: UNITS });
+        return Err(TemplateError::Units {
+            found: units.into(),
+            expected: UNITS,
+        });
     }
     if coordinates != COORDINATES {
-        return Err(TemplateError::Coordinates { found: coordinates.into(), expected: COORDINATES });
+        return Err(TemplateError::Coordinates {
+            found: coordinates.into(),
+            expected: COORDINATES,
+        });
     }
     Ok(())
 }
 
 pub(super) fn template(template: &Template) -> Result<(), TemplateError> {
     let diagonal = bounding_diagonal(template);
-    unique_names("fiducial", template.fiducials.iter().map(|f| f.name.as_str()))?;
+    unique_names(
+        "fiducial",
+        template.fiducials.iter().map(|f| f.name.as_str()),
+    )?;
     for fiducial in &template.fiducials {
         surface_point(template, "fiducial", fiducial, diagonal)?;
     }
-    unique_names("marker set", template.marker_sets.iter().map(|s| s.name.as_str()))?;
+    unique_names(
+        "marker set",
+        template.marker_sets.iter().map(|s| s.name.as_str()),
+    )?;
     for set in &template.marker_sets {
         let what = format!("marker of set \"{}\"", set.name);
         unique_names(&what, set.markers.iter().map(|m| m.point.name.as_str()))?;
@@ -87,12 +118,19 @@ pub(super) fn template(template: &Template) -> Result<(), TemplateError> {
             return Err(TemplateError::Point {
                 what: "marker set".into(),
                 name: set.name.clone(),
-                message: format!("min_spacing must be a distance >= 0, found {}", set.min_spacing),
+                message: format!(
+                    "min_spacing must be a distance >= 0, found {}",
+                    set.min_spacing
+                ),
             });
         }
         for marker in &set.markers {
             surface_point(template, &what, &marker.point, diagonal)?;
-            if let Some(missing) = marker.fiducials.iter().find(|f| template.fiducial(f).is_none()) {
+            if let Some(missing) = marker
+                .fiducials
+                .iter()
+                .find(|f| template.fiducial(f).is_none())
+            {
                 return Err(TemplateError::UnknownFiducial {
                     set: set.name.clone(),
                     marker: marker.point.name.clone(),
@@ -113,26 +151,49 @@ fn unique_names<'a>(what: &str, names: impl Iterator<Item = &'a str>) -> Result<
     let mut seen = HashSet::new();
     for name in names {
         if name.is_empty() {
-            return Err(TemplateError::Point { what: what.into(), name: String::new(), message: "has an empty name".into() });
+            return Err(TemplateError::Point {
+                what: what.into(),
+                name: String::new(),
+                message: "has an empty name".into(),
+            });
         }
         if !seen.insert(name) {
-            return Err(TemplateError::DuplicateName { what: what.into(), name: name.into() });
+            return Err(TemplateError::DuplicateName {
+                what: what.into(),
+                name: name.into(),
+            });
         }
     }
     Ok(())
 }
 
-fn surface_point(template: &Template, what: &str, point: &SurfacePoint, diagonal: f32) -> Result<(), TemplateError> {
-    let fail = |message: String| TemplateError::Point { what: what.into(), name: point.name.clone(), message };
+fn surface_point(
+    template: &Template,
+    what: &str,
+    point: &SurfacePoint,
+    diagonal: f32,
+) -> Result<(), TemplateError> {
+    let fail = |message: String| TemplateError::Point {
+        what: what.into(),
+        name: point.name.clone(),
+        message,
+    };
     let triangles = template.mesh.triangle_count();
     if point.face as usize >= triangles {
-        return Err(fail(format!("face {} does not exist; the mesh has {triangles} triangles", point.face)));
+        return Err(fail(format!(
+            "face {} does not exist; the mesh has {triangles} triangles",
+            point.face
+        )));
     }
     let b = point.barycentric;
     let sum: f32 = b.iter().sum();
-    let in_range = b.iter().all(|w| w.is_finite() && (-BARYCENTRIC_SLACK..=1.0 + BARYCENTRIC_SLACK).contains(w));
+    let in_range = b
+        .iter()
+        .all(|w| w.is_finite() && (-BARYCENTRIC_SLACK..=1.0 + BARYCENTRIC_SLACK).contains(w));
     if !in_range || (sum - 1.0).abs() > BARYCENTRIC_SLACK {
-        return Err(fail(format!("barycentric weights {b:?} must each lie in [0, 1] and sum to 1")));
+        return Err(fail(format!(
+            "barycentric weights {b:?} must each lie in [0, 1] and sum to 1"
+        )));
     }
     if !point.position.is_finite() {
         return Err(fail(format!("position {} is not finite", point.position)));

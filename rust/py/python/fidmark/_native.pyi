@@ -183,3 +183,6 @@ def estimate(
     clean: bool = True,
     progress: Callable[[str, float], object] | None = None,
 ) -> Estimate: ...
+
+def _panic_for_test(in_thread_pool: bool = False) -> None:
+    """Test hook: panics in Rust, which must surface as FidmarkError."""
