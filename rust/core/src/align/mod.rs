@@ -5,15 +5,18 @@
 //!    centroid is at the origin and their RMS radius is 1. Millimetres, centimetres and metres
 //!    then look alike, and only the rotation is left to find.
 //! 2. Global search ([`search`]): the seed's icosphere scheme. Every icosphere direction, with
-//!    a few roll angles about it, seeds a rotation; a few Trimmed ICP iterations run from each
-//!    (in parallel), the worse part is rejected, the survivors are refined around, and the
-//!    search goes one icosphere level finer if the residual is still not acceptable.
-//! 3. Trimmed ICP ([`tricp`], Chetverikov et al. 2002) from the best candidate, on a larger
-//!    sample, to convergence, with Besl and McKay's extrapolation of steps that keep pointing
-//!    the same way. Each step solves Horn's closed form with the symmetric scale ([`horn`]).
-//!    A face unlike the template has several minima a few degrees apart, so starts turned a
-//!    few degrees off the result are tried too and the best minimum kept (`search::polish`):
-//!    then every starting pose ends in the same one.
+//!    a few roll angles about it, seeds a rotation; two Trimmed ICP iterations from each (in
+//!    parallel) drop the worse three quarters, a few more rank the rest, and the distinct
+//!    survivors are refined around. The best few distinct candidates are converged; if the
+//!    winner's residual, coverage or distinctness is not good enough to trust, the search goes
+//!    one icosphere level finer.
+//! 3. Trimmed ICP ([`tricp`], Chetverikov et al. 2002) from the winner to convergence, with
+//!    Besl and McKay's extrapolation of steps that keep pointing the same way, stopping when
+//!    the objective stops improving. Each step solves Horn's closed form with the symmetric
+//!    scale ([`horn`]). A face unlike the template has several minima a few degrees apart, so
+//!    the overlap is first held high (smoother, one minimum) and then let down to its floor,
+//!    and starts turned a few degrees off the result are tried too and the best minimum kept
+//!    (`search::polish`): then every starting pose ends in the same one.
 //! 4. Confidence ([`Alignment::confidence`]): the trimmed residual, how much of the template's
 //!    face region the scan covers, and whether a clearly different rotation fits as well. A
 //!    cube, a hand or half a face reports failure instead of a pose.
@@ -28,6 +31,7 @@ use serde::Serialize;
 use thiserror::Error;
 
 pub use self::horn::{HornError, absolute_orientation};
+pub use self::search::AlignTimings;
 pub use self::target::AlignTarget;
 pub use self::tricp::Overlap;
 
@@ -127,16 +131,23 @@ pub struct AlignParams {
     pub max_icosphere_level: u32,
     /// Scan points used by each seed of the global search.
     pub search_points: usize,
-    /// Scan points used by the final Trimmed ICP (larger scans are subsampled).
+    /// Scan points used by the final Trimmed ICP (larger scans are subsampled). The finalists
+    /// of the search and the polish use the same points, so their objectives compare. Fewer
+    /// are faster but leave more shallow minima: with 768 instead of 2048, 7% more of the
+    /// 30%-cut ICT poses stopped a degree or two (or 1-3% in scale) from the best fit.
     pub refine_points: usize,
-    /// Iterations from each seed of the global search.
+    /// Iterations from each seed of the global search (the worse three quarters of the first
+    /// level's seeds are dropped after two).
     pub search_iterations: usize,
-    /// Iteration cap of the final Trimmed ICP.
+    /// Iteration cap of each Trimmed ICP run to convergence.
     pub max_iterations: usize,
-    /// The final Trimmed ICP stops when the trimmed MSE changes by less than this fraction.
+    /// Trimmed ICP runs to convergence stop after 5 iterations in a row that did not lower the
+    /// TrICP objective by this fraction, keeping the best pose seen.
     pub tolerance: f64,
-    /// Trimmed RMS residual, as a fraction of the template region's RMS radius, below which a
-    /// search candidate is good enough to stop searching.
+    /// Trimmed RMS residual, as a fraction of the template region's RMS radius, up to which the
+    /// search's converged winner is good enough to stop searching (when it also covers the
+    /// face region and no clearly different pose fits nearly as well). The confidence falls
+    /// below one half beyond it, so a finer search is only spent on poses that would fail.
     pub acceptable_rms: f64,
     /// Seed of the deterministic subsampling.
     pub seed: u64,
@@ -153,8 +164,8 @@ impl Default for AlignParams {
             refine_points: 2048,
             search_iterations: 6,
             max_iterations: 100,
-            tolerance: 1e-8,
-            acceptable_rms: 0.03,
+            tolerance: 1e-3,
+            acceptable_rms: 0.045,
             seed: 0x5eed_f1d,
         }
     }
@@ -318,9 +329,24 @@ pub fn align(
     target: &AlignTarget,
     params: &AlignParams,
 ) -> Result<Alignment, AlignError> {
+    align_timed(scan, target, params).map(|(alignment, _)| alignment)
+}
+
+/// [`align`], also returning how long each of its phases took (for profiling).
+pub fn align_timed(
+    scan: &[Vec3],
+    target: &AlignTarget,
+    params: &AlignParams,
+) -> Result<(Alignment, AlignTimings), AlignError> {
+    let started = std::time::Instant::now();
     let (normalisation, sample) = prepare(scan, params)?;
-    let found = search::find_pose(&sample, target, params);
-    Ok(conclude(&sample, &normalisation, target, &found))
+    let prepared = started.elapsed();
+    let mut found = search::find_pose(&sample, target, params);
+    found.timings.prepare = prepared;
+    let assessing = std::time::Instant::now();
+    let alignment = conclude(&sample, &normalisation, target, &found);
+    found.timings.assess = assessing.elapsed();
+    Ok((alignment, found.timings))
 }
 
 /// Trimmed ICP from a known rough pose (`start`: scan -> template), without the global search:
@@ -345,6 +371,7 @@ pub fn refine(
             best,
             distinctness: None,
             seeds: 0,
+            timings: AlignTimings::default(),
         },
     ))
 }
@@ -354,11 +381,8 @@ fn prepare(scan: &[Vec3], params: &AlignParams) -> Result<(Normalisation, Vec<Ve
     params.check()?;
     check_points(scan, "scan", search::MIN_POINTS)?;
     let normalisation = Normalisation::of(scan, "scan")?;
-    let sample = search::subsample(
-        &normalisation.apply(scan),
-        params.refine_points,
-        params.seed,
-    );
+    // Subsampled before normalising: a 100k-point scan only has its sample moved.
+    let sample = normalisation.apply(&search::subsample(scan, params.refine_points, params.seed));
     Ok((normalisation, sample))
 }
 
@@ -369,7 +393,7 @@ fn conclude(
     target: &AlignTarget,
     found: &search::Found,
 ) -> Alignment {
-    let quality = search::assess(sample, target, found);
+    let quality = search::assess(sample, target, &found.best, found.distinctness);
     // Normalised scan -> normalised template, between the two pre-scales.
     let scan_to_template = target
         .normalisation

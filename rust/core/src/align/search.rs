@@ -1,30 +1,38 @@
-//! Global search over rotations (the seed's icosphere scheme) and the confidence of its result.
+//! Global search over rotations (the seed's icosphere scheme), the Trimmed ICP that finishes
+//! its best candidate, and the confidence of the result.
 //!
 //! After the pre-scale both point sets are centred with unit RMS radius, so a pose is mostly a
 //! rotation. Trimmed ICP only finds the rotation from nearby starts, so starts are spread over
 //! all of SO(3): each direction of an icosphere, turned onto the template's +Z axis, with
-//! `roll_steps` roll angles about it. A few iterations from every start (in parallel) rank the
-//! starts; the worse part is rejected, the distinct survivors are refined around with half the
-//! angle on twice the points, and so on. If even the best is not acceptable, the search runs
-//! again one icosphere level finer.
+//! `roll_steps` roll angles about it. Two iterations from every start (in parallel) rank them
+//! and the best quarter goes on for a few more; the distinct survivors are refined around with
+//! half the angle on twice the points. The best few distinct candidates are converged; if the
+//! winner would not be fully trusted (residual, coverage, distinctness), the search runs again
+//! one icosphere level finer.
 
 use std::collections::HashMap;
 use std::num::NonZero;
+use std::time::{Duration, Instant};
 
 use glam::{DQuat, DVec3, Vec3};
 use kiddo::SquaredEuclidean;
 use rayon::prelude::*;
 
 use super::target::{AlignTarget, closest, point_tree};
-use super::tricp::{IcpState, Pairing, trimmed_icp};
+use super::tricp::{IcpState, Overlap, Pairing, trimmed_icp};
 use super::{AlignParams, Similarity};
 
 /// Fewest points a scan or template may have.
 pub(crate) const MIN_POINTS: usize = 16;
 /// Template region points checked for coverage.
 pub(crate) const COVERAGE_POINTS: usize = 2048;
+/// Iterations every icosphere seed gets before the worse ones are dropped; one in
+/// `SEED_KEEP` of them goes on to the full `search_iterations`. A start that is far off stays
+/// far off: two iterations rank it as well as six, at a third of the cost.
+const SEED_TRIAL_ITERATIONS: usize = 2;
+const SEED_KEEP: usize = 4;
 /// Refinement rounds after each icosphere level.
-const REFINE_ROUNDS: usize = 2;
+const REFINE_ROUNDS: usize = 1;
 /// Fraction of the ranked candidates that survives a round (at least `MIN_SURVIVORS`).
 const SURVIVING_FRACTION: usize = 32;
 const MIN_SURVIVORS: usize = 4;
@@ -34,6 +42,9 @@ const SAME_BASIN_DEGREES: f64 = 10.0;
 const DIFFERENT_POSE_DEGREES: f64 = 30.0;
 /// Distinct basins carried into the final Trimmed ICP.
 const FINALISTS: usize = 3;
+/// Minimum overlaps the final Trimmed ICP passes through before the caller's (see
+/// [`converge`]).
+const OVERLAP_SCHEDULE: [f64; 2] = [0.95, 0.85];
 
 /// The search's answer: the best pose, and how much worse the best clearly different pose is.
 pub(crate) struct Found {
@@ -42,6 +53,26 @@ pub(crate) struct Found {
     /// winner (both converged on the same sample); `None` when every finalist agreed.
     pub distinctness: Option<f64>,
     pub seeds: usize,
+    pub timings: AlignTimings,
+}
+
+/// Wall-clock time of each phase of one alignment (what `examples/profile_align.rs` prints).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct AlignTimings {
+    /// Checks, pre-scale and subsampling of the scan.
+    pub prepare: Duration,
+    /// The global search: icosphere seeds and their refinement rounds, every level.
+    pub search: Duration,
+    /// Icosphere levels the search used (1 when the first was acceptable).
+    pub levels: usize,
+    /// Converging the distinct finalists on a common sample (for the distinctness).
+    pub finalists: Duration,
+    /// Trimmed ICP of the winner on the whole sample.
+    pub converge: Duration,
+    /// The hops out of shallow local minima around the converged winner.
+    pub polish: Duration,
+    /// Coverage and confidence.
+    pub assess: Duration,
 }
 
 /// `count` points of `points` in a deterministic pseudo-random order (all of them, shuffled,
@@ -191,11 +222,13 @@ fn neighbourhood(state: &IcpState, angle: f64) -> impl Iterator<Item = Similarit
         })
 }
 
+/// `iterations` of Trimmed ICP from every start, approximately paired: enough to rank them.
 fn run_all(
     starts: &[Similarity],
     points: &[Vec3],
     target: &AlignTarget,
     params: &AlignParams,
+    iterations: usize,
 ) -> Vec<IcpState> {
     starts
         .par_iter()
@@ -206,7 +239,7 @@ fn run_all(
                 start,
                 params.overlap,
                 Pairing::Approximate,
-                params.search_iterations,
+                iterations,
                 0.0,
                 false,
             )
@@ -214,17 +247,38 @@ fn run_all(
         .collect()
 }
 
-pub(crate) fn converge(
+/// The icosphere seeds of one level, with early rejection: every seed runs
+/// `SEED_TRIAL_ITERATIONS`, the best `1 / SEED_KEEP` the rest of `search_iterations`.
+fn run_seeds(
+    starts: &[Similarity],
+    points: &[Vec3],
+    target: &AlignTarget,
+    params: &AlignParams,
+) -> Vec<IcpState> {
+    if params.search_iterations <= SEED_TRIAL_ITERATIONS {
+        return run_all(starts, points, target, params, params.search_iterations);
+    }
+    let mut trials = run_all(starts, points, target, params, SEED_TRIAL_ITERATIONS);
+    trials.sort_by(|a, b| a.objective.total_cmp(&b.objective));
+    trials.truncate((trials.len() / SEED_KEEP).max(MIN_SURVIVORS));
+    let kept: Vec<Similarity> = trials.iter().map(|t| t.transform).collect();
+    let remaining = params.search_iterations - SEED_TRIAL_ITERATIONS;
+    run_all(&kept, points, target, params, remaining)
+}
+
+/// Trimmed ICP at one overlap setting, exactly paired, until it stops improving.
+fn settle(
     points: &[Vec3],
     target: &AlignTarget,
     start: Similarity,
+    overlap: Overlap,
     params: &AlignParams,
 ) -> IcpState {
     trimmed_icp(
         points,
         target,
         start,
-        params.overlap,
+        overlap,
         Pairing::Exact,
         params.max_iterations,
         params.tolerance,
@@ -232,97 +286,149 @@ pub(crate) fn converge(
     )
 }
 
-/// Whether the best candidate so far is good enough to stop searching. Approximate pairing
-/// overstates distances, so the best is measured again with exact pairs.
-fn acceptable(
-    pool: &[IcpState],
+/// Trimmed ICP to convergence from `start`, first with the overlap held high.
+///
+/// At its floor (0.7, where the automatic overlap sits for a face unlike the template) the
+/// objective has several minima a few degrees apart, one for each part of the face that fits
+/// best, and which one a start ends in depends on where it comes from. With the overlap held
+/// at 0.95 and then 0.85 nearly all of the face counts, the objective is smoother, and starts
+/// from anywhere gather at one pose before the trimming is let down to the caller's overlap.
+/// (On ICT actors without it, a third of the runs ended in a minimum that a few-degree turn
+/// showed to be worse by 1 to 45%.)
+pub(crate) fn converge(
     points: &[Vec3],
     target: &AlignTarget,
+    start: Similarity,
     params: &AlignParams,
-) -> bool {
-    let Some(best) = pool
-        .iter()
-        .min_by(|a, b| a.objective.total_cmp(&b.objective))
-    else {
-        return false;
+) -> IcpState {
+    let floor = match params.overlap {
+        Overlap::Automatic { min } => min,
+        Overlap::Fixed(fraction) => fraction,
     };
-    let exact = trimmed_icp(
-        points,
-        target,
-        best.transform,
-        params.overlap,
-        Pairing::Exact,
-        0,
-        0.0,
-        false,
-    );
-    exact.mse.sqrt() <= params.acceptable_rms
+    let start = OVERLAP_SCHEDULE
+        .iter()
+        .filter(|&&min| min > floor)
+        .fold(start, |start, &min| {
+            settle(points, target, start, Overlap::Automatic { min }, params).transform
+        });
+    settle(points, target, start, params.overlap, params)
 }
 
-/// The global search, then Trimmed ICP to convergence from the best few basins, and from the
-/// best of those on the whole sample.
+/// One icosphere level of the global search: every seed, then the refinement rounds around
+/// the distinct survivors. Returns the last round's candidates and how many starts were tried.
+fn search_level(
+    level: u32,
+    sample: &[Vec3],
+    target: &AlignTarget,
+    params: &AlignParams,
+) -> (Vec<IcpState>, usize) {
+    let starts: Vec<Similarity> = seed_rotations(level, params.roll_steps)
+        .into_iter()
+        .map(|q| Similarity::new(q, 1.0, DVec3::ZERO))
+        .collect();
+    let mut tried = starts.len();
+    let mut points = params.search_points.min(sample.len());
+    let mut results = run_seeds(&starts, &sample[..points], target, params);
+    let mut angle = icosphere_spacing(level) / 2.0;
+    for _ in 0..REFINE_ROUNDS {
+        let survivors = distinct_ranked(
+            results,
+            (starts.len() / SURVIVING_FRACTION).max(MIN_SURVIVORS),
+        );
+        let around: Vec<Similarity> = survivors
+            .iter()
+            .flat_map(|s| neighbourhood(s, angle))
+            .collect();
+        tried += around.len();
+        points = (points * 2).min(sample.len());
+        results = run_all(
+            &around,
+            &sample[..points],
+            target,
+            params,
+            params.search_iterations,
+        );
+        angle /= 2.0;
+    }
+    (results, tried)
+}
+
+/// The best few distinct candidates of the search, converged on one common sample (exactly
+/// paired, so that their objectives compare): the best, and how much worse the best clearly
+/// different one is.
+struct Finalists {
+    winner: IcpState,
+    /// Objective of the best finalist at least `DIFFERENT_POSE_DEGREES` from the winner over
+    /// the winner's; `None` when every finalist agreed.
+    distinctness: Option<f64>,
+}
+
+impl Finalists {
+    fn of(pool: &[IcpState], points: &[Vec3], target: &AlignTarget, params: &AlignParams) -> Self {
+        let finalists: Vec<IcpState> = distinct_ranked(pool.to_vec(), FINALISTS)
+            .par_iter()
+            .map(|c| settle(points, target, c.transform, params.overlap, params))
+            .collect();
+        let by_objective = |a: &&IcpState, b: &&IcpState| a.objective.total_cmp(&b.objective);
+        let winner = *finalists
+            .iter()
+            .min_by(by_objective)
+            .expect("the search always has a candidate");
+        let distinctness = finalists
+            .iter()
+            .filter(|c| degrees_apart(c, &winner) > DIFFERENT_POSE_DEGREES)
+            .min_by(by_objective)
+            .map(|r| r.objective / winner.objective.max(f64::MIN_POSITIVE));
+        Self {
+            winner,
+            distinctness,
+        }
+    }
+
+    /// Whether the winner is good enough to stop searching: residual at most `acceptable_rms`,
+    /// and coverage and distinctness where the confidence fully trusts them. A pose that
+    /// would be reported as doubtful gets a finer search first.
+    fn trusted(&self, points: &[Vec3], target: &AlignTarget, params: &AlignParams) -> bool {
+        let quality = assess(points, target, &self.winner, self.distinctness);
+        quality.relative_rms <= params.acceptable_rms
+            && quality.coverage >= COVERAGE_TRUSTED
+            && quality.distinctness >= DISTINCTNESS_TRUSTED
+    }
+}
+
+/// The global search, level by level until its winner is trusted; then Trimmed ICP to
+/// convergence from the winner and the polish around it.
 pub(crate) fn find_pose(sample: &[Vec3], target: &AlignTarget, params: &AlignParams) -> Found {
+    let mut timings = AlignTimings::default();
+    let mut clock = Instant::now();
+    let mut lap = move || std::mem::replace(&mut clock, Instant::now()).elapsed();
+    let finalist_sample = &sample[..(params.search_points * 4).min(sample.len())];
     let mut pool = Vec::new();
     let mut seeds = 0;
     let mut level = params.icosphere_level;
-    loop {
-        let starts: Vec<Similarity> = seed_rotations(level, params.roll_steps)
-            .into_iter()
-            .map(|q| Similarity::new(q, 1.0, DVec3::ZERO))
-            .collect();
-        seeds += starts.len();
-        let mut points = params.search_points.min(sample.len());
-        let mut results = run_all(&starts, &sample[..points], target, params);
-        let mut angle = icosphere_spacing(level) / 2.0;
-        for _ in 0..REFINE_ROUNDS {
-            let survivors = distinct_ranked(
-                results,
-                (starts.len() / SURVIVING_FRACTION).max(MIN_SURVIVORS),
-            );
-            let around: Vec<Similarity> = survivors
-                .iter()
-                .flat_map(|s| neighbourhood(s, angle))
-                .collect();
-            seeds += around.len();
-            points = (points * 2).min(sample.len());
-            results = run_all(&around, &sample[..points], target, params);
-            angle /= 2.0;
-        }
+    let finalists = loop {
+        let (results, tried) = search_level(level, sample, target, params);
+        seeds += tried;
         pool.extend(results);
-        if level >= params.max_icosphere_level
-            || acceptable(&pool, &sample[..points], target, params)
+        timings.levels += 1;
+        timings.search += lap();
+        let finalists = Finalists::of(&pool, finalist_sample, target, params);
+        timings.finalists += lap();
+        if level >= params.max_icosphere_level || finalists.trusted(finalist_sample, target, params)
         {
-            break;
+            break finalists;
         }
         level += 1;
-    }
-
-    // The finalists are compared on one common sample, exactly paired and converged.
-    let finalist_sample = &sample[..(params.search_points * 4).min(sample.len())];
-    let finalists: Vec<IcpState> = distinct_ranked(pool, FINALISTS)
-        .par_iter()
-        .map(|c| converge(finalist_sample, target, c.transform, params))
-        .collect();
-    let by_objective = |a: &&IcpState, b: &&IcpState| a.objective.total_cmp(&b.objective);
-    let winner = *finalists
-        .iter()
-        .min_by(by_objective)
-        .expect("the search always has a candidate");
-    let runner_up = finalists
-        .iter()
-        .filter(|c| degrees_apart(c, &winner) > DIFFERENT_POSE_DEGREES)
-        .min_by(by_objective);
-    let distinctness = runner_up.map(|r| r.objective / winner.objective.max(f64::MIN_POSITIVE));
-    let (polished, turns) = polish(
-        sample,
-        target,
-        converge(sample, target, winner.transform, params),
-        params,
-    );
+    };
+    let converged = converge(sample, target, finalists.winner.transform, params);
+    timings.converge = lap();
+    let (polished, turns) = polish(sample, target, converged, params);
+    timings.polish = lap();
     Found {
         best: polished,
-        distinctness,
+        distinctness: finalists.distinctness,
         seeds: seeds + turns,
+        timings,
     }
 }
 
@@ -330,14 +436,19 @@ pub(crate) fn find_pose(sample: &[Vec3], target: &AlignTarget, params: &AlignPar
 const POLISH_DEGREES: [f64; 2] = [4.0, 8.0];
 /// Hops tried at most, each from the best pose so far.
 const POLISH_ROUNDS: usize = 2;
-/// Iterations a hop gets to show that it leads somewhere better.
+/// Iterations a hop gets to show that it leads somewhere better. Fifteen left a hop short of
+/// the better minimum it was heading for: on the ICT scenario tests 30 took the 30%-cut poses
+/// that landed from 187 to 195 of 200 and the hair ones from 195 to 199, for about 90 ms more
+/// on a 100k-point scan.
 const POLISH_ITERATIONS: usize = 30;
+/// A better hop closer than this to the best pose is the same minimum, further converged.
+const SAME_MINIMUM_DEGREES: f64 = 1.0;
 
-/// A face unlike the template has several Trimmed ICP minima a few degrees apart (the fit can
-/// favour the forehead or the chin, say), and which one a start converges to depends on where
-/// it comes from. From the converged winner, starts turned a few degrees about each axis are
-/// converged too and the best objective kept, until no turn improves it: starts from any
-/// direction then end in the same, best, minimum.
+/// The overlap schedule of [`converge`] gathers starts near one pose, but where the trimmed
+/// objective has several minima a few degrees apart, the one it lets down into is not always
+/// the best. From the converged winner, starts turned a few degrees about each axis are
+/// converged too and the best objective kept, until no turn finds a better minimum. (On ICT
+/// actors a turn still improved the objective, by 1 to 13%, in a third of the runs.)
 fn polish(
     points: &[Vec3],
     target: &AlignTarget,
@@ -372,7 +483,13 @@ fn polish(
         if tried.objective >= best.objective * (1.0 - 1e-4) {
             break;
         }
-        best = converge(points, target, tried.transform, params);
+        // A better minimum elsewhere may have better ones around it in turn; the same minimum,
+        // further converged, does not.
+        let elsewhere = degrees_apart(&tried, &best) > SAME_MINIMUM_DEGREES;
+        best = settle(points, target, tried.transform, params.overlap, params);
+        if !elsewhere {
+            break;
+        }
     }
     (best, tried_starts)
 }
@@ -384,12 +501,20 @@ pub(crate) struct Quality {
     pub distinctness: f64,
 }
 
+/// Coverage and distinctness from which the confidence trusts them fully.
+const COVERAGE_TRUSTED: f64 = 0.65;
+const DISTINCTNESS_TRUSTED: f64 = 1.5;
+
 /// Distinctness reported when no clearly different pose was found at all.
 const DISTINCTNESS_CAP: f64 = 100.0;
 
 /// Measures how far the found pose can be trusted.
-pub(crate) fn assess(sample: &[Vec3], target: &AlignTarget, found: &Found) -> Quality {
-    let best = &found.best;
+pub(crate) fn assess(
+    sample: &[Vec3],
+    target: &AlignTarget,
+    best: &IcpState,
+    distinctness: Option<f64>,
+) -> Quality {
     let moved: Vec<Vec3> = sample.iter().map(|&p| best.transform.apply(p)).collect();
     let tree = point_tree(&moved);
 
@@ -415,8 +540,7 @@ pub(crate) fn assess(sample: &[Vec3], target: &AlignTarget, found: &Found) -> Qu
         .filter(|&&p| closest(&tree, p).0 <= reach_squared)
         .count();
 
-    let distinctness = found
-        .distinctness
+    let distinctness = distinctness
         .unwrap_or(DISTINCTNESS_CAP)
         .min(DISTINCTNESS_CAP);
     Quality {
@@ -444,14 +568,14 @@ impl Quality {
                 ),
             ),
             (
-                ramp(self.coverage, 0.5, 0.65),
+                ramp(self.coverage, 0.5, COVERAGE_TRUSTED),
                 format!(
                     "the scan covers only {:.0}% of the template's face region: too little of a face to place it",
                     100.0 * self.coverage
                 ),
             ),
             (
-                ramp(self.distinctness, 1.1, 1.5),
+                ramp(self.distinctness, 1.1, DISTINCTNESS_TRUSTED),
                 format!(
                     "a clearly different rotation fits almost as well (objective ratio {:.2}): the pose is ambiguous",
                     self.distinctness

@@ -74,9 +74,11 @@ struct Pair {
     template: Vec3,
 }
 
-/// Runs Trimmed ICP from `start` for at most `iterations` Horn solves, stopping early when the
-/// trimmed MSE changes by less than `tolerance` (relative). The returned transform is always
-/// the one its MSE was measured at.
+/// Runs Trimmed ICP from `start` for at most `iterations` Horn solves. With a positive
+/// `tolerance` it stops early, after [`PATIENCE`] iterations in a row that did not lower the
+/// TrICP objective by that fraction, and returns the best state it saw; with none it runs all
+/// the iterations and returns the last. The returned transform is always the one its MSE was
+/// measured at.
 ///
 /// With `accelerate`, plain ICP's slow crawl along a shallow valley is shortened as Besl and
 /// McKay (1992) proposed: when two successive steps point the same way (within
@@ -114,13 +116,13 @@ pub fn trimmed_icp(
         )
     };
     let (mut state, mut kept) = evaluate(start, &mut pairs, 0);
-    let mut previous = f64::INFINITY;
+    let mut progress = Progress::new(&state);
     let mut last_step: Option<Step> = None;
     loop {
-        let settled = previous.is_finite()
-            && (previous - state.mse).abs() <= tolerance * previous.max(f64::MIN_POSITIVE);
+        progress.record(&state, tolerance);
+        let settled = tolerance > 0.0 && progress.stalled >= PATIENCE;
         if state.iterations == iterations || settled || state.mse == 0.0 {
-            return state;
+            return progress.result(&state, tolerance);
         }
         from.clear();
         to.clear();
@@ -131,7 +133,7 @@ pub fn trimmed_icp(
         let next = match absolute_orientation(&from, &to, None) {
             Ok(next) => next,
             // The kept pairs collapsed onto one point: nothing better can be solved for.
-            Err(_) => return state,
+            Err(_) => return progress.result(&state, tolerance),
         };
         let solves = state.iterations + 1;
         let step = Step::between(&state.transform, &next);
@@ -154,8 +156,60 @@ pub fn trimmed_icp(
             },
             _ => Some(step),
         };
-        previous = state.mse;
         (state, kept) = (candidate, candidate_kept);
+    }
+}
+
+/// Iterations in a row without a significant improvement after which Trimmed ICP stops.
+const PATIENCE: usize = 5;
+
+/// The best state so far, and for how many iterations the objective has not dropped by the
+/// tolerance below it.
+///
+/// Once the pairs have settled, Trimmed ICP crawls along a shallow valley: each step moves the
+/// pose by thousandths of a degree, and the objective drifts up and down rather than settling,
+/// as kept pairs swap in and out of the trimmed set (on menpo3d's james it stayed within 0.1%
+/// of its value at iteration 20 for the next 80, never changing by less than 1e-8 from one
+/// iteration to the next, the old stopping rule). Waiting for it to stop changing does not
+/// end; stopping when it has stopped *improving*, and keeping the best pose seen, does.
+struct Progress {
+    best: IcpState,
+    /// The objective the next significant improvement must beat.
+    mark: f64,
+    stalled: usize,
+}
+
+impl Progress {
+    fn new(start: &IcpState) -> Self {
+        Self {
+            best: *start,
+            mark: start.objective,
+            stalled: 0,
+        }
+    }
+
+    /// What a run that ends at `last` returns: with a tolerance the best state seen, else the
+    /// last (the search ranks starts after a fixed number of iterations). Either way it counts
+    /// all the Horn solves done.
+    fn result(&self, last: &IcpState, tolerance: f64) -> IcpState {
+        let mut result = if tolerance > 0.0 { self.best } else { *last };
+        result.iterations = last.iterations;
+        result
+    }
+
+    fn record(&mut self, state: &IcpState, tolerance: f64) {
+        if state.iterations == 0 {
+            return;
+        }
+        if state.objective < self.best.objective {
+            self.best = *state;
+        }
+        if state.objective < self.mark * (1.0 - tolerance) {
+            self.mark = state.objective;
+            self.stalled = 0;
+        } else {
+            self.stalled += 1;
+        }
     }
 }
 
