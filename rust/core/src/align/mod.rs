@@ -14,8 +14,7 @@
 //!    Besl and McKay's extrapolation of steps that keep pointing the same way, stopping when
 //!    the objective stops improving. Each step solves Horn's closed form with the symmetric
 //!    scale ([`horn`]). A face unlike the template has several minima a few degrees apart, so
-//!    the overlap is first held high (smoother, one minimum) and then let down to its floor,
-//!    and starts turned a few degrees off the result are tried too and the best minimum kept
+//!    starts turned a few degrees off the result are tried too and the best minimum kept
 //!    (`search::polish`): then every starting pose ends in the same one.
 //! 4. Confidence ([`Alignment::confidence`]): the trimmed residual, how much of the template's
 //!    face region the scan covers, and whether a clearly different rotation fits as well. A

@@ -42,9 +42,6 @@ const SAME_BASIN_DEGREES: f64 = 10.0;
 const DIFFERENT_POSE_DEGREES: f64 = 30.0;
 /// Distinct basins carried into the final Trimmed ICP.
 const FINALISTS: usize = 3;
-/// Minimum overlaps the final Trimmed ICP passes through before the caller's (see
-/// [`converge`]).
-const OVERLAP_SCHEDULE: [f64; 2] = [0.95, 0.85];
 
 /// The search's answer: the best pose, and how much worse the best clearly different pose is.
 pub(crate) struct Found {
@@ -286,31 +283,18 @@ fn settle(
     )
 }
 
-/// Trimmed ICP to convergence from `start`, first with the overlap held high.
+/// Trimmed ICP to convergence from `start`, at the caller's overlap.
 ///
-/// At its floor (0.7, where the automatic overlap sits for a face unlike the template) the
-/// objective has several minima a few degrees apart, one for each part of the face that fits
-/// best, and which one a start ends in depends on where it comes from. With the overlap held
-/// at 0.95 and then 0.85 nearly all of the face counts, the objective is smoother, and starts
-/// from anywhere gather at one pose before the trimming is let down to the caller's overlap.
-/// (On ICT actors without it, a third of the runs ended in a minimum that a few-degree turn
-/// showed to be worse by 1 to 45%.)
+/// Holding the overlap high first (0.95, then 0.85) smooths the objective on a face-only scan,
+/// but a raw scan's head, neck and ears then pull the pose off the face: 3 of the accuracy
+/// benchmark's 60 synthetic head scans ended with under half the face region covered. So the
+/// overlap is never forced up; the polish deals with the shallow minima instead.
 pub(crate) fn converge(
     points: &[Vec3],
     target: &AlignTarget,
     start: Similarity,
     params: &AlignParams,
 ) -> IcpState {
-    let floor = match params.overlap {
-        Overlap::Automatic { min } => min,
-        Overlap::Fixed(fraction) => fraction,
-    };
-    let start = OVERLAP_SCHEDULE
-        .iter()
-        .filter(|&&min| min > floor)
-        .fold(start, |start, &min| {
-            settle(points, target, start, Overlap::Automatic { min }, params).transform
-        });
     settle(points, target, start, params.overlap, params)
 }
 
