@@ -252,6 +252,7 @@ def main() -> int:
         expressions = list(synth.EXPRESSIONS)[: args.expressions]
         settings = {"actors": args.actors, "expressions": expressions, "seed": args.seed}
         report = {"fidmark": fidmark.__version__, "settings": settings, "sets": sets}
+        args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(report, indent=1))
     return 0
 
