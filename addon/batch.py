@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -86,9 +87,22 @@ def process(path: Path, out: Path, options: estimation.Options) -> estimation.Su
     estimate = estimation.estimate_mesh(mesh, options, progress=print_stage)
     summary = estimation.apply_estimate(bpy.context.view_layer, scan, estimate, options)
     report = {"scan": str(path), **json.loads(estimate.to_json())}
-    (out / f"{path.stem}.json").write_text(json.dumps(report, indent=2) + "\n")
+    # Blender saves through a temporary file too, so a batch stopped at any point leaves each
+    # scan's outputs whole or absent, never cut short.
     bpy.ops.wm.save_as_mainfile(filepath=str(out / f"{path.stem}.blend"), check_existing=False)
+    write_text_atomically(out / f"{path.stem}.json", json.dumps(report, indent=2) + "\n")
     return summary
+
+
+def write_text_atomically(path: Path, text: str) -> None:
+    """Writes `text` to a temporary file beside `path` and renames it over `path`: an
+    interrupted write leaves the previous file (or none), not half of the new one."""
+    partial = path.with_name(f".{path.name}.partial")
+    try:
+        partial.write_text(text)
+        os.replace(partial, path)
+    finally:
+        partial.unlink(missing_ok=True)
 
 
 def main(argv: list[str]) -> int:

@@ -80,3 +80,35 @@ def test_the_same_command_runs_with_python_dash_m(james_obj, tmp_path):
     assert run.returncode == 0, run.stdout + run.stderr
     assert "1 of 1 scans done" in run.stdout
     assert (out / "james.blend").is_file() and (out / "james.json").is_file()
+
+
+def test_an_interrupted_batch_leaves_finished_scans_whole_and_no_partial_files(
+        addon, neutral_obj, james_obj, tmp_path, monkeypatch):
+    """Ctrl-C during the second scan's JSON write: the first scan's outputs are complete, the
+    second's JSON is absent (not cut short) and no temporary file is left behind."""
+    out = tmp_path / "out"
+    real_replace = os.replace
+    calls = []
+
+    def interrupted_second_time(source, target):
+        calls.append(target)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        real_replace(source, target)
+
+    monkeypatch.setattr(addon.batch.os, "replace", interrupted_second_time)
+    with pytest.raises(KeyboardInterrupt):
+        addon.batch.command([str(neutral_obj), str(james_obj), "--out", str(out)])
+    monkeypatch.undo()
+    assert sorted(p.name for p in out.iterdir()) == ["james.blend", "neutral.blend", "neutral.json"]
+    check_outputs(out, neutral_obj)
+
+
+def test_atomic_write_keeps_the_previous_file_when_it_fails(addon, tmp_path, monkeypatch):
+    target = tmp_path / "scan.json"
+    target.write_text("previous\n")
+    monkeypatch.setattr(addon.batch.os, "replace", lambda *_: (_ for _ in ()).throw(OSError("disk full")))
+    with pytest.raises(OSError, match="disk full"):
+        addon.batch.write_text_atomically(target, "new\n")
+    assert target.read_text() == "previous\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["scan.json"]

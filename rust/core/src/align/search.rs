@@ -428,9 +428,8 @@ const POLISH_ITERATIONS: usize = 30;
 /// A better hop closer than this to the best pose is the same minimum, further converged.
 const SAME_MINIMUM_DEGREES: f64 = 1.0;
 
-/// The overlap schedule of [`converge`] gathers starts near one pose, but where the trimmed
-/// objective has several minima a few degrees apart, the one it lets down into is not always
-/// the best. From the converged winner, starts turned a few degrees about each axis are
+/// Where the trimmed objective has several minima a few degrees apart, the one Trimmed ICP
+/// settles in is not always the best. From the converged winner, starts turned a few degrees about each axis are
 /// converged too and the best objective kept, until no turn finds a better minimum. (On ICT
 /// actors a turn still improved the objective, by 1 to 13%, in a third of the runs.)
 fn polish(
