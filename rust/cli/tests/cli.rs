@@ -56,16 +56,65 @@ fn bad_files_exit_non_zero_with_a_message() {
         ("one.obj", b"v 0 0 0\n", "the mesh has no faces"),
         ("cut.ply", b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nend_header\n\0\0\0\0", "ends early"),
     ];
+    let out = dir.path().join("out.ply");
     for (name, content, expected) in cases {
         let path = dir.path().join(name);
         std::fs::write(&path, content).unwrap();
-        let (ok, stdout, stderr) = fidmark(&["info", path.to_str().unwrap()]);
-        assert!(!ok, "{name} should fail");
-        assert!(stdout.is_empty());
-        assert!(
-            stderr.starts_with("fidmark: ") && stderr.contains(expected),
-            "{name}: {stderr}"
-        );
+        let input = path.to_str().unwrap();
+        // Every command that reads a scan refuses it the same way, and writes nothing.
+        // (`align` needs a template file; tests/align.rs refuses its bad scans.)
+        let commands: [&[&str]; 3] = [
+            &["info", input],
+            &["clean", input, out.to_str().unwrap()],
+            &["estimate", input],
+        ];
+        for args in commands {
+            let (ok, stdout, stderr) = fidmark(args);
+            assert!(!ok, "{name} should fail in {args:?}");
+            assert!(stdout.is_empty(), "{args:?}: {stdout}");
+            assert!(
+                stderr.starts_with("fidmark: ") && stderr.contains(expected),
+                "{name} in {args:?}: {stderr}"
+            );
+            assert!(!out.exists(), "{args:?} wrote {out:?}");
+        }
+    }
+    let (ok, _, stderr) = fidmark(&["estimate", "no/such/scan.obj"]);
+    assert!(
+        !ok && stderr.contains("cannot read no/such/scan.obj"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn malformed_and_hostile_templates_are_refused_with_the_reason() {
+    let Some(face) = ict_neutral() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let deep = format!("{}{}", "[".repeat(100_000), "]".repeat(100_000));
+    let cases: [(&str, String, &str); 5] = [
+        ("junk.json", "not json".into(), "not valid template JSON"),
+        ("deep.json", deep, "not valid template JSON"),
+        (
+            "version.json",
+            r#"{"format":"fidmark-template","version":99}"#.into(),
+            "template version 99 is not known",
+        ),
+        ("empty.json", String::new(), "not valid template JSON"),
+        ("object.json", "{}".into(), "this is not a fidmark template"),
+    ];
+    for (name, content, expected) in cases {
+        let path = dir.path().join(name);
+        std::fs::write(&path, content).unwrap();
+        for command in ["estimate", "align"] {
+            let (ok, stdout, stderr) = fidmark(&[
+                command,
+                face.to_str().unwrap(),
+                "--template",
+                path.to_str().unwrap(),
+            ]);
+            assert!(!ok && stdout.is_empty(), "{name} in {command}: {stdout}");
+            assert!(stderr.contains(expected), "{name} in {command}: {stderr}");
+        }
     }
 }
 
