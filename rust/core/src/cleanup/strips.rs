@@ -187,16 +187,22 @@ fn edge_key(a: u32, b: u32) -> [u32; 2] {
     [a.min(b), a.max(b)]
 }
 
-/// Dijkstra over mesh edges, by length. A neck is a few edges long, so the search stays
-/// local; it is bounded all the same, at the vertices a strip could hold.
+/// The shortest path over mesh edges, by length: A* with the straight-line distance to `to`
+/// as its estimate (never more than the true remainder, so the path is a shortest one). A
+/// neck is a few edges long, so the search stays local; most candidate necks are notches in
+/// the border, though, whose only path runs around the notch, and plain Dijkstra explored
+/// the whole disc of that radius. It is bounded all the same, at the vertices a strip could
+/// hold.
 fn shortest_path(work: &Work, topology: &Topology, from: u32, to: u32) -> Option<Vec<u32>> {
     const MAX_SETTLED: usize = 200_000;
     let p = |v: u32| work.positions[v as usize];
     let mut distance: HashMap<u32, f32> = HashMap::from([(from, 0.0)]);
     let mut previous: HashMap<u32, u32> = HashMap::new();
-    let mut heap = BinaryHeap::from([(Reverse(Ordered(0.0)), from)]);
+    let estimate = |v: u32| p(v).distance(p(to));
+    let mut heap = BinaryHeap::from([(Reverse(Ordered(estimate(from))), from)]);
     let mut settled = 0;
-    while let Some((Reverse(Ordered(d)), v)) = heap.pop() {
+    while let Some((Reverse(Ordered(priority)), v)) = heap.pop() {
+        let d = distance[&v];
         if v == to {
             let mut path = vec![to];
             while let Some(&u) = previous.get(path.last().expect("non-empty")) {
@@ -204,8 +210,8 @@ fn shortest_path(work: &Work, topology: &Topology, from: u32, to: u32) -> Option
             }
             return Some(path);
         }
-        if d > distance[&v] {
-            continue;
+        if priority > d + estimate(v) {
+            continue; // a stale entry: v was reached more cheaply since
         }
         settled += 1;
         if settled > MAX_SETTLED {
@@ -220,7 +226,7 @@ fn shortest_path(work: &Work, topology: &Topology, from: u32, to: u32) -> Option
                 if distance.get(&w).is_none_or(|&old| dw < old) {
                     distance.insert(w, dw);
                     previous.insert(w, v);
-                    heap.push((Reverse(Ordered(dw)), w));
+                    heap.push((Reverse(Ordered(dw + estimate(w))), w));
                 }
             }
         }
