@@ -1,33 +1,14 @@
 //! `fidmark align` on the ICT FaceKit neutral head (MIT), read from ../shared where present.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
+
+use std::path::Path;
+
+use common::{fidmark, ict_neutral};
 
 use fidmark_core::Mesh;
 use fidmark_core::io::{Format, PlyEncoding, read_mesh, write_mesh};
 use glam::{Quat, Vec3};
-
-fn fidmark(args: &[&Path]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_fidmark"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
-}
-
-fn ict_neutral() -> Option<PathBuf> {
-    let path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/ict-facekit/neutral.obj");
-    if !path.exists() {
-        eprintln!("skipped: ../shared/data/ict-facekit is absent");
-        return None;
-    }
-    Some(path)
-}
 
 #[test]
 fn a_turned_millimetre_copy_of_the_template_comes_back() {

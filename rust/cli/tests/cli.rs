@@ -1,30 +1,8 @@
 //! The `fidmark` binary as a user runs it.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn fidmark(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_fidmark"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
-}
-
-fn ict_neutral() -> Option<PathBuf> {
-    let path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/ict-facekit/neutral.obj");
-    if path.exists() {
-        Some(path)
-    } else {
-        eprintln!("skipped: ../shared/data/ict-facekit is absent");
-        None
-    }
-}
+use common::{fidmark, ict_neutral};
 
 #[test]
 fn info_on_the_ict_neutral_head() {

@@ -21,7 +21,7 @@
 //!    cube, a hand or half a face reports failure instead of a pose.
 
 mod horn;
-mod search;
+pub(crate) mod search;
 pub(crate) mod target;
 mod tricp;
 

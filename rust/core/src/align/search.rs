@@ -19,7 +19,7 @@ use kiddo::SquaredEuclidean;
 use rayon::prelude::*;
 
 use super::target::{AlignTarget, closest, point_tree};
-use super::tricp::{IcpState, Overlap, Pairing, trimmed_icp};
+use super::tricp::{IcpState, Pairing, trimmed_icp};
 use super::{AlignParams, Similarity};
 
 /// Fewest points a scan or template may have.
@@ -97,6 +97,11 @@ pub(crate) fn subsample(points: &[Vec3], count: usize, seed: u64) -> Vec<Vec3> {
 /// Unit directions of an icosphere: the icosahedron's 12 vertices, each level splitting every
 /// triangle in four (12, 42, 162, 642, ... directions).
 pub(crate) fn icosphere(level: u32) -> Vec<DVec3> {
+    icosphere_mesh(level).0
+}
+
+/// The unit icosphere of [`icosphere`] with its triangles (outward-facing).
+pub(crate) fn icosphere_mesh(level: u32) -> (Vec<DVec3>, Vec<[u32; 3]>) {
     let t = (1.0 + 5f64.sqrt()) / 2.0;
     let mut vertices: Vec<DVec3> = [
         (-1.0, t, 0.0),
@@ -115,7 +120,7 @@ pub(crate) fn icosphere(level: u32) -> Vec<DVec3> {
     .iter()
     .map(|&(x, y, z)| DVec3::new(x, y, z).normalize())
     .collect();
-    let mut faces: Vec<[usize; 3]> = vec![
+    let mut faces: Vec<[u32; 3]> = vec![
         [0, 11, 5],
         [0, 5, 1],
         [0, 1, 7],
@@ -138,11 +143,11 @@ pub(crate) fn icosphere(level: u32) -> Vec<DVec3> {
         [9, 8, 1],
     ];
     for _ in 0..level {
-        let mut midpoints: HashMap<(usize, usize), usize> = HashMap::new();
-        let mut midpoint = |a: usize, b: usize, vertices: &mut Vec<DVec3>| {
+        let mut midpoints: HashMap<(u32, u32), u32> = HashMap::new();
+        let mut midpoint = |a: u32, b: u32, vertices: &mut Vec<DVec3>| {
             *midpoints.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                vertices.push((vertices[a] + vertices[b]).normalize());
-                vertices.len() - 1
+                vertices.push((vertices[a as usize] + vertices[b as usize]).normalize());
+                vertices.len() as u32 - 1
             })
         };
         faces = faces
@@ -155,7 +160,7 @@ pub(crate) fn icosphere(level: u32) -> Vec<DVec3> {
             })
             .collect();
     }
-    vertices
+    (vertices, faces)
 }
 
 /// Angle between neighbouring directions of an icosphere level, in radians.
@@ -263,27 +268,8 @@ fn run_seeds(
     run_all(&kept, points, target, params, remaining)
 }
 
-/// Trimmed ICP at one overlap setting, exactly paired, until it stops improving.
-fn settle(
-    points: &[Vec3],
-    target: &AlignTarget,
-    start: Similarity,
-    overlap: Overlap,
-    params: &AlignParams,
-) -> IcpState {
-    trimmed_icp(
-        points,
-        target,
-        start,
-        overlap,
-        Pairing::Exact,
-        params.max_iterations,
-        params.tolerance,
-        true,
-    )
-}
-
-/// Trimmed ICP to convergence from `start`, at the caller's overlap.
+/// Trimmed ICP to convergence from `start`, at the caller's overlap, exactly paired, until it
+/// stops improving.
 ///
 /// Holding the overlap high first (0.95, then 0.85) smooths the objective on a face-only scan,
 /// but a raw scan's head, neck and ears then pull the pose off the face: 3 of the accuracy
@@ -295,7 +281,16 @@ pub(crate) fn converge(
     start: Similarity,
     params: &AlignParams,
 ) -> IcpState {
-    settle(points, target, start, params.overlap, params)
+    trimmed_icp(
+        points,
+        target,
+        start,
+        params.overlap,
+        Pairing::Exact,
+        params.max_iterations,
+        params.tolerance,
+        true,
+    )
 }
 
 /// One icosphere level of the global search: every seed, then the refinement rounds around
@@ -351,7 +346,7 @@ impl Finalists {
     fn of(pool: &[IcpState], points: &[Vec3], target: &AlignTarget, params: &AlignParams) -> Self {
         let finalists: Vec<IcpState> = distinct_ranked(pool.to_vec(), FINALISTS)
             .par_iter()
-            .map(|c| settle(points, target, c.transform, params.overlap, params))
+            .map(|c| converge(points, target, c.transform, params))
             .collect();
         let by_objective = |a: &&IcpState, b: &&IcpState| a.objective.total_cmp(&b.objective);
         let winner = *finalists
@@ -429,9 +424,10 @@ const POLISH_ITERATIONS: usize = 30;
 const SAME_MINIMUM_DEGREES: f64 = 1.0;
 
 /// Where the trimmed objective has several minima a few degrees apart, the one Trimmed ICP
-/// settles in is not always the best. From the converged winner, starts turned a few degrees about each axis are
-/// converged too and the best objective kept, until no turn finds a better minimum. (On ICT
-/// actors a turn still improved the objective, by 1 to 13%, in a third of the runs.)
+/// settles in is not always the best. From the converged winner, starts turned a few degrees
+/// about each axis are converged too and the best objective kept, until no turn finds a
+/// better minimum. (On ICT actors a turn still improved the objective, by 1 to 13%, in a
+/// third of the runs.)
 fn polish(
     points: &[Vec3],
     target: &AlignTarget,
@@ -469,7 +465,7 @@ fn polish(
         // A better minimum elsewhere may have better ones around it in turn; the same minimum,
         // further converged, does not.
         let elsewhere = degrees_apart(&tried, &best) > SAME_MINIMUM_DEGREES;
-        best = settle(points, target, tried.transform, params.overlap, params);
+        best = converge(points, target, tried.transform, params);
         if !elsewhere {
             break;
         }

@@ -13,6 +13,7 @@ use glam::Vec3;
 
 use super::CleanupOptions;
 use super::work::Work;
+use crate::topology::DisjointSets;
 
 const MAX_ROUNDS: usize = 8;
 
@@ -110,8 +111,7 @@ fn fans_at(work: &Work, v: u32, faces: &[u32]) -> Vec<Fan> {
         })
         .collect();
     // Triangles that share a second vertex are in one fan: sort the (vertex, triangle) pairs
-    // so each vertex's triangles sit together, and join them. The smaller index always
-    // becomes the root, so a fan's label is its first triangle. (A label sweep repeated until
+    // so each vertex's triangles sit together, and join them. (A label sweep repeated until
     // stable was quadratic per sweep, with up to one sweep per triangle: cubic in the vertex's
     // face count.)
     let mut by_vertex: Vec<(u32, usize)> = others
@@ -120,18 +120,17 @@ fn fans_at(work: &Work, v: u32, faces: &[u32]) -> Vec<Fan> {
         .flat_map(|(i, o)| o.map(|w| (w, i)))
         .collect();
     by_vertex.sort_unstable();
-    let mut parent: Vec<usize> = (0..n).collect();
+    let mut sets = DisjointSets::new(n);
     for pair in by_vertex.windows(2) {
         if pair[0].0 == pair[1].0 {
-            let (a, b) = (root(&mut parent, pair[0].1), root(&mut parent, pair[1].1));
-            parent[a.max(b)] = a.min(b);
+            sets.union(pair[0].1, pair[1].1);
         }
     }
     // Fans in the order of their first triangle.
     let mut fans: Vec<Fan> = Vec::new();
     let mut fan_of_label = vec![usize::MAX; n];
     for (i, &t) in faces.iter().enumerate() {
-        let label = root(&mut parent, i);
+        let label = sets.find(i);
         if fan_of_label[label] == usize::MAX {
             fan_of_label[label] = fans.len();
             fans.push(Fan {
@@ -153,13 +152,4 @@ fn fans_at(work: &Work, v: u32, faces: &[u32]) -> Vec<Fan> {
         fan.outer_area = 0.5 * sum.length();
     }
     fans
-}
-
-/// The root of `i`'s set, halving the path on the way.
-fn root(parent: &mut [usize], mut i: usize) -> usize {
-    while parent[i] != i {
-        parent[i] = parent[parent[i]];
-        i = parent[i];
-    }
-    i
 }

@@ -185,6 +185,22 @@ impl Outcome {
     fn true_lost_fraction(&self) -> f64 {
         self.true_lost as f64 / self.true_faces.max(1) as f64
     }
+    /// The bars: at least 99% of the injected faces removed, at most 0.5% of the
+    /// true ones lost.
+    fn assert_meets_the_bars(&self) {
+        assert!(
+            self.injected_removed_fraction() >= 0.99,
+            "{} of {} injected removed",
+            self.injected_removed,
+            self.injected
+        );
+        assert!(
+            self.true_lost_fraction() <= 0.005,
+            "{} of {} true faces lost",
+            self.true_lost,
+            self.true_faces
+        );
+    }
 }
 
 fn run(scan: &Scan, options: &CleanupOptions) -> Outcome {
@@ -512,65 +528,9 @@ fn punch_holes(scan: &mut Scan, count: usize, rings: usize, rng: &mut Lcg) -> us
 }
 
 /// An icosphere of radius `r`, `levels` times subdivided.
-fn icosphere(r: f32, levels: usize) -> Scan {
-    let t = (1.0 + 5f32.sqrt()) / 2.0;
-    let mut positions: Vec<Vec3> = [
-        (-1., t, 0.),
-        (1., t, 0.),
-        (-1., -t, 0.),
-        (1., -t, 0.),
-        (0., -1., t),
-        (0., 1., t),
-        (0., -1., -t),
-        (0., 1., -t),
-        (t, 0., -1.),
-        (t, 0., 1.),
-        (-t, 0., -1.),
-        (-t, 0., 1.),
-    ]
-    .map(|(x, y, z)| Vec3::new(x, y, z).normalize())
-    .to_vec();
-    let mut triangles: Vec<[u32; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..levels {
-        let mut midpoint = std::collections::HashMap::new();
-        let mut mid = |a: u32, b: u32, positions: &mut Vec<Vec3>| {
-            *midpoint.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                positions.push(((positions[a as usize] + positions[b as usize]) * 0.5).normalize());
-                positions.len() as u32 - 1
-            })
-        };
-        let mut next = Vec::new();
-        for [a, b, c] in triangles {
-            let (ab, bc, ca) = (
-                mid(a, b, &mut positions),
-                mid(b, c, &mut positions),
-                mid(c, a, &mut positions),
-            );
-            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        triangles = next;
-    }
+fn icosphere(r: f32, levels: u32) -> Scan {
+    let (directions, triangles) = crate::align::search::icosphere_mesh(levels);
+    let positions: Vec<Vec3> = directions.iter().map(|d| d.as_vec3()).collect();
     let mut scan = Scan {
         positions: positions.iter().map(|p| *p * r).collect(),
         ..Default::default()
@@ -735,17 +695,7 @@ fn narrow_border_strips_are_cut_off() {
     let mut scan = grid(60);
     inject_border_strips(&mut scan, 4, 6, &mut Lcg(6));
     let outcome = run(&scan, &CleanupOptions::default());
-    assert!(
-        outcome.injected_removed_fraction() >= 0.99,
-        "{} of {}",
-        outcome.injected_removed,
-        outcome.injected
-    );
-    assert!(
-        outcome.true_lost_fraction() <= 0.005,
-        "{} true faces lost",
-        outcome.true_lost
-    );
+    outcome.assert_meets_the_bars();
     assert!(
         outcome
             .cleaned
@@ -761,17 +711,7 @@ fn spikes_near_the_border_are_removed() {
     let Some(mut scan) = ict_head() else { return };
     inject_spikes(&mut scan, 10, &mut Lcg(7));
     let outcome = run(&scan, &CleanupOptions::default());
-    assert!(
-        outcome.injected_removed_fraction() >= 0.99,
-        "{} of {}",
-        outcome.injected_removed,
-        outcome.injected
-    );
-    assert!(
-        outcome.true_lost_fraction() <= 0.005,
-        "{} true faces lost",
-        outcome.true_lost
-    );
+    outcome.assert_meets_the_bars();
 }
 
 #[test]
@@ -895,18 +835,7 @@ fn every_defect_at_once_on_the_ict_head() {
         "injected removed {} of {}, true faces lost {} of {}",
         outcome.injected_removed, outcome.injected, outcome.true_lost, outcome.true_faces
     );
-    assert!(
-        outcome.injected_removed_fraction() >= 0.99,
-        "{} of {} injected removed",
-        outcome.injected_removed,
-        outcome.injected
-    );
-    assert!(
-        outcome.true_lost_fraction() <= 0.005,
-        "{} of {} true faces lost",
-        outcome.true_lost,
-        outcome.true_faces
-    );
+    outcome.assert_meets_the_bars();
     assert_manifold_single(&outcome.cleaned);
     assert!(loops_before > 1);
     assert_eq!(report.output_boundary_loops, 1, "{:?}", report.holes);
