@@ -4,6 +4,7 @@
 mod align;
 mod arrays;
 mod clean;
+mod curvature;
 mod estimate;
 mod guard;
 mod template;
@@ -228,6 +229,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     template::register(m)?;
     clean::register(m)?;
     align::register(m)?;
+    curvature::register(m)?;
     estimate::register(m)?;
     m.add_function(wrap_pyfunction!(load, m)?)?;
     m.add_function(wrap_pyfunction!(guard::_panic_for_test, m)?)?;

@@ -7,6 +7,7 @@ per-element Python work, and raises :class:`FidmarkError` subclasses on bad inpu
 from ._native import FidmarkError, FileError, Mesh, MeshError, Template, TemplateError, __version__, load
 from ._native import CleanupError, clean
 from ._native import AlignError, align
+from ._native import curvature
 from ._native import Estimate, EstimateError, Points, estimate
 
 __all__ = [
@@ -24,6 +25,7 @@ __all__ = [
     "__version__",
     "align",
     "clean",
+    "curvature",
     "estimate",
     "load",
 ]

@@ -132,6 +132,23 @@ def align(
     seed: int | None = None,
 ) -> AlignResult: ...
 
+class CurvatureResult(TypedDict):
+    k1: npt.NDArray[np.float32]
+    k2: npt.NDArray[np.float32]
+    d1: npt.NDArray[np.float32]
+    d2: npt.NDArray[np.float32]
+    mean: npt.NDArray[np.float32]
+    gaussian: npt.NDArray[np.float32]
+    shape_index: npt.NDArray[np.float32]
+    fitted: npt.NDArray[np.bool_]
+
+def curvature(mesh: Mesh) -> CurvatureResult:
+    """Per-vertex curvature by paraboloid fitting on the 2-ring (k1 >= k2, in 1 / mesh units).
+
+    Positive where the surface bends away from the winding's normal: a sphere wound outward
+    gives k1 = k2 = +1/r. Raises MeshError if no vertex could be fitted.
+    """
+
 class EstimateError(FidmarkError):
     """Markers could not be estimated on this scan (for instance: it does not look like a face)."""
 
