@@ -39,6 +39,14 @@ pub enum MeshError {
         value: i64,
     },
 
+    #[error("{what} entry {index} is {value}, more than fidmark's limit of {limit}")]
+    ValueTooLarge {
+        what: &'static str,
+        index: usize,
+        value: i64,
+        limit: usize,
+    },
+
     #[error(
         "polygon {polygon} uses corners {start}..{end} but the mesh has only {corner_count} corners"
     )]

@@ -56,6 +56,17 @@ pub enum EstimateError {
 
     #[error("this does not look like a face: {reason}")]
     NotAFace { reason: String },
+
+    #[error(
+        "the scan is {pieces} separate pieces and cleanup keeps only the largest, which has \
+         {vertices} vertices, too few to align (it takes {needed}); if the scan is a soup of \
+         unconnected triangles, weld its vertices first (in Blender: Merge by Distance)"
+    )]
+    InPieces {
+        pieces: usize,
+        vertices: usize,
+        needed: usize,
+    },
 }
 
 /// A marker or fiducial on the scan.
@@ -168,6 +179,9 @@ pub fn estimate(
         as_is(scan)
     };
     let report = options.clean.then(|| cleaned.report.clone());
+    if options.clean {
+        enough_left_to_align(scan, &cleaned.mesh)?;
+    }
     timings.cleanup = lap();
 
     progress("align");
@@ -234,6 +248,28 @@ pub fn estimate(
         cleanup: report,
         timings_ms: timings,
     })
+}
+
+/// Cleanup keeps the largest connected piece of a scan (seed eq. 1). When the scan is all
+/// separate pieces, as a soup of unwelded triangles is, that piece is a triangle or two, and
+/// the alignment's own complaint ("the scan has 3 points") would not say why a scan of
+/// millions of vertices has 3, nor what to do about it. (The pieces are only counted on this
+/// path, where the estimate is over anyway.)
+fn enough_left_to_align(scan: &Mesh, cleaned: &Mesh) -> Result<(), EstimateError> {
+    if cleaned.vertex_count() >= align::MIN_SCAN_POINTS {
+        return Ok(());
+    }
+    let pieces = Topology::new(scan.vertex_count(), scan.triangles())
+        .components()
+        .count();
+    if pieces > 1 {
+        return Err(EstimateError::InPieces {
+            pieces,
+            vertices: cleaned.vertex_count(),
+            needed: align::MIN_SCAN_POINTS,
+        });
+    }
+    Ok(())
 }
 
 /// Aligns the scan to the template's face region, the right start for a face-only scan; a
@@ -418,5 +454,47 @@ impl<'a> ScanSide<'a> {
                     .total_cmp(&clean[*b].distance_squared(position))
             })
             .map_or(-1, |(_, &o)| i64::from(o))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Triangles that share no vertex, as an unwelded (STL-style) export writes a surface.
+    fn soup(count: usize) -> Mesh {
+        let positions: Vec<Vec3> = (0..count)
+            .flat_map(|i| {
+                let at = Vec3::new(i as f32 * 2.0, (i % 7) as f32, 0.0);
+                [at, at + Vec3::X, at + Vec3::Y]
+            })
+            .collect();
+        let triangles: Vec<[u32; 3]> = (0..count as u32)
+            .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+            .collect();
+        Mesh::from_triangles(positions, &triangles).unwrap()
+    }
+
+    #[test]
+    fn a_scan_in_separate_pieces_is_refused_saying_so() {
+        let options = EstimateOptions::default();
+        let err = estimate(&soup(500), &Template::builtin(), &options, &mut |_| {}).unwrap_err();
+        assert_eq!(
+            err,
+            EstimateError::InPieces {
+                pieces: 500,
+                vertices: 3,
+                needed: align::MIN_SCAN_POINTS
+            }
+        );
+        assert!(err.to_string().contains("Merge by Distance"), "{err}");
+
+        // Without cleanup nothing keeps only a piece: the alignment has all the points.
+        let options = EstimateOptions {
+            clean: false,
+            ..options
+        };
+        let err = estimate(&soup(2), &Template::builtin(), &options, &mut |_| {}).unwrap_err();
+        assert!(matches!(err, EstimateError::Align(_)), "{err}");
     }
 }

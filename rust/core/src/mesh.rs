@@ -96,9 +96,10 @@ fn to_unsigned(what: &'static str, values: &[i64]) -> Result<Vec<u32>, MeshError
                 if value < 0 {
                     MeshError::NegativeValue { what, index, value }
                 } else {
-                    MeshError::TooLarge {
+                    MeshError::ValueTooLarge {
                         what,
-                        count: value as usize,
+                        index,
+                        value,
                         limit: INDEX_LIMIT,
                     }
                 }
@@ -674,6 +675,12 @@ mod tests {
                 ..
             }
         ));
+
+        let err = Polygons::from_signed(&[0, 3], &[3, 1 << 40], &[0, 1, 2], 4).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "loop_total entry 1 is 1099511627776, more than fidmark's limit of 4294967295"
+        );
     }
 
     /// Corners scattered at random (xorshift), so the polygon crosses itself everywhere.

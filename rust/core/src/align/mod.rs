@@ -31,6 +31,8 @@ use thiserror::Error;
 
 pub use self::horn::{HornError, absolute_orientation};
 pub use self::search::AlignTimings;
+/// Fewest points a scan may have to be aligned.
+pub(crate) use self::search::MIN_POINTS as MIN_SCAN_POINTS;
 pub use self::target::AlignTarget;
 pub use self::tricp::Overlap;
 

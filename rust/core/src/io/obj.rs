@@ -156,8 +156,14 @@ fn resolve(text: &str, count: usize, what: &str) -> Result<Option<u32>, String> 
     };
     // Forward references to vertices defined later are legal OBJ; the mesh check reports any
     // that are never defined. Negative references must already exist.
-    if index < 0 || index > u32::MAX as i64 {
+    if index < 0 {
         return Err(format!("{what} index {n} points before the first {what}"));
+    }
+    if index > u32::MAX as i64 {
+        return Err(format!(
+            "{what} index {n} is more than fidmark's limit of {}",
+            u32::MAX
+        ));
     }
     Ok(Some(index as u32))
 }

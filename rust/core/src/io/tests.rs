@@ -58,6 +58,20 @@ fn obj_errors_name_file_and_line() {
     );
     let err = obj("v 0 0 0\nv 1 0 0\nf 1 2\n").unwrap_err();
     assert!(err.to_string().contains("at least 3 corners"), "{err}");
+    let err = obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -4\n").unwrap_err();
+    assert!(
+        err.to_string()
+            .ends_with("line 4: vertex index -4 points before the first vertex"),
+        "{err}"
+    );
+    // Past u32 is not "before the first vertex" (what this used to say).
+    let err = obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9999999999\n").unwrap_err();
+    assert!(
+        err.to_string().ends_with(
+            "line 4: vertex index 9999999999 is more than fidmark's limit of 4294967295"
+        ),
+        "{err}"
+    );
 }
 
 #[test]
