@@ -1,4 +1,5 @@
-//! The `fidmark` binary as a user runs it.
+//! The `fidmark` binary as a user runs it. Bad scans, files and templates, the same list for
+//! every layer, are tried on it by the Python tests (tests/test_bad_inputs.py).
 
 mod common;
 
@@ -22,78 +23,6 @@ fn info_on_the_ict_neutral_head() {
     assert_eq!(json["faces"], 14340);
     // Head, two eyeballs and two small inner pieces, as an independent count in Python found.
     assert_eq!(json["components"], 5);
-}
-
-#[test]
-fn bad_files_exit_non_zero_with_a_message() {
-    let dir = tempfile::tempdir().unwrap();
-    let cases: [(&str, &[u8], &str); 5] = [
-        ("empty.obj", b"", "empty.obj is empty"),
-        ("nan.obj", b"v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", "vertex 1 has a non-finite coordinate"),
-        ("range.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", "polygon 0 refers to vertex 3 but the mesh has 3 vertices"),
-        ("one.obj", b"v 0 0 0\n", "the mesh has no faces"),
-        ("cut.ply", b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nend_header\n\0\0\0\0", "ends early"),
-    ];
-    let out = dir.path().join("out.ply");
-    for (name, content, expected) in cases {
-        let path = dir.path().join(name);
-        std::fs::write(&path, content).unwrap();
-        let input = path.to_str().unwrap();
-        // Every command that reads a scan refuses it the same way, and writes nothing.
-        // (`align` needs a template file; tests/align.rs refuses its bad scans.)
-        let commands: [&[&str]; 3] = [
-            &["info", input],
-            &["clean", input, out.to_str().unwrap()],
-            &["estimate", input],
-        ];
-        for args in commands {
-            let (ok, stdout, stderr) = fidmark(args);
-            assert!(!ok, "{name} should fail in {args:?}");
-            assert!(stdout.is_empty(), "{args:?}: {stdout}");
-            assert!(
-                stderr.starts_with("fidmark: ") && stderr.contains(expected),
-                "{name} in {args:?}: {stderr}"
-            );
-            assert!(!out.exists(), "{args:?} wrote {out:?}");
-        }
-    }
-    let (ok, _, stderr) = fidmark(&["estimate", "no/such/scan.obj"]);
-    assert!(
-        !ok && stderr.contains("cannot read no/such/scan.obj"),
-        "{stderr}"
-    );
-}
-
-#[test]
-fn malformed_and_hostile_templates_are_refused_with_the_reason() {
-    let Some(face) = ict_neutral() else { return };
-    let dir = tempfile::tempdir().unwrap();
-    let deep = format!("{}{}", "[".repeat(100_000), "]".repeat(100_000));
-    let cases: [(&str, String, &str); 5] = [
-        ("junk.json", "not json".into(), "not valid template JSON"),
-        ("deep.json", deep, "not valid template JSON"),
-        (
-            "version.json",
-            r#"{"format":"fidmark-template","version":99}"#.into(),
-            "template version 99 is not known",
-        ),
-        ("empty.json", String::new(), "not valid template JSON"),
-        ("object.json", "{}".into(), "this is not a fidmark template"),
-    ];
-    for (name, content, expected) in cases {
-        let path = dir.path().join(name);
-        std::fs::write(&path, content).unwrap();
-        for command in ["estimate", "align"] {
-            let (ok, stdout, stderr) = fidmark(&[
-                command,
-                face.to_str().unwrap(),
-                "--template",
-                path.to_str().unwrap(),
-            ]);
-            assert!(!ok && stdout.is_empty(), "{name} in {command}: {stdout}");
-            assert!(stderr.contains(expected), "{name} in {command}: {stderr}");
-        }
-    }
 }
 
 #[test]

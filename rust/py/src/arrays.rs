@@ -25,12 +25,33 @@ fn inspect<'py>(
     obj: &Bound<'py, PyAny>,
     name: &str,
 ) -> PyResult<(Bound<'py, PyAny>, String, Vec<usize>)> {
+    refuse_masked(py, obj, name)?;
     let array = numpy(py)?
         .call_method1("asarray", (obj,))
         .map_err(|e| MeshError::new_err(format!("{name} is not array-like: {e}")))?;
     let kind: String = array.getattr("dtype")?.getattr("kind")?.extract()?;
     let shape: Vec<usize> = array.getattr("shape")?.extract()?;
     Ok((array, kind, shape))
+}
+
+/// `np.asarray` drops a masked array's mask, so the values under it would be used as if they
+/// were data. A mask that hides nothing is harmless.
+fn refuse_masked(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<()> {
+    let ma = numpy(py)?.getattr("ma")?;
+    if !ma
+        .call_method1("isMaskedArray", (obj,))?
+        .extract::<bool>()?
+    {
+        return Ok(());
+    }
+    let masked: usize = ma.call_method1("count_masked", (obj,))?.extract()?;
+    if masked == 0 {
+        return Ok(());
+    }
+    Err(MeshError::new_err(format!(
+        "{name} is a masked array with {masked} masked entries, and fidmark has no use for a \
+         mask: fill them (numpy.ma.filled) or leave those elements out"
+    )))
 }
 
 fn contiguous<'py>(
@@ -70,7 +91,7 @@ pub fn points<const W: usize>(
         .collect())
 }
 
-/// An integer array as int64, keeping its shape.
+/// An integer array as int64 (flattened), and its shape.
 fn integers(
     py: Python<'_>,
     obj: &Bound<'_, PyAny>,
@@ -89,19 +110,44 @@ fn integers(
     if empty {
         return Ok((Vec::new(), shape));
     }
-    let array = contiguous(py, &array, "int64")?;
-    let values = if ndim == 1 {
-        let a: PyReadonlyArray1<i64> = array.extract()?;
-        a.as_slice()
-            .map_err(|e| MeshError::new_err(e.to_string()))?
-            .to_vec()
+    let itemsize: usize = array.getattr("dtype")?.getattr("itemsize")?.extract()?;
+    let values = if kind == "u" && itemsize == 8 {
+        // Cast to int64, uint64 past int64's range would wrap around to negative numbers and
+        // be reported as such; it is read as it is and refused where it stands instead.
+        let flat = flat_values::<u64>(py, &array, "uint64")?;
+        flat.iter()
+            .enumerate()
+            .map(|(i, &v)| i64::try_from(v).map_err(|_| too_large(name, i, v, &shape)))
+            .collect::<PyResult<Vec<i64>>>()?
     } else {
-        let a: PyReadonlyArray2<i64> = array.extract()?;
-        a.as_slice()
-            .map_err(|e| MeshError::new_err(e.to_string()))?
-            .to_vec()
+        flat_values::<i64>(py, &array, "int64")?
     };
     Ok((values, shape))
+}
+
+/// The array's values in C order, as `dtype`.
+fn flat_values<T: Element + Copy>(
+    py: Python<'_>,
+    array: &Bound<'_, PyAny>,
+    dtype: &str,
+) -> PyResult<Vec<T>> {
+    let flat = contiguous(py, array, dtype)?.call_method0("ravel")?;
+    let flat: PyReadonlyArray1<T> = flat.extract()?;
+    Ok(flat
+        .as_slice()
+        .map_err(|e| MeshError::new_err(e.to_string()))?
+        .to_vec())
+}
+
+fn too_large(name: &str, flat_index: usize, value: u64, shape: &[usize]) -> PyErr {
+    let at = match shape {
+        [_, width] => format!("{}, {}", flat_index / width, flat_index % width),
+        _ => flat_index.to_string(),
+    };
+    MeshError::new_err(format!(
+        "{name}[{at}] is {value}, more than fidmark's limit of {}",
+        u32::MAX
+    ))
 }
 
 /// A 1-D integer array (any integer dtype) as int64; floats and other kinds are refused.
@@ -147,7 +193,7 @@ pub fn polygons(
             let corner_vert = integers(py, corner_vert, "corner_vert", 1)?.0;
             let loop_total = match loop_total {
                 Some(totals) => integers(py, totals, "loop_total", 1)?.0,
-                None => totals_from_starts(&loop_start, corner_vert.len()),
+                None => totals_from_starts(&loop_start, corner_vert.len())?,
             };
             Ok(SignedPolygons {
                 loop_start,
@@ -159,7 +205,9 @@ pub fn polygons(
 }
 
 /// Blender lays polygons out back to back, so each one's size is the gap to the next start.
-fn totals_from_starts(loop_start: &[i64], corner_count: usize) -> Vec<i64> {
+/// Starts that do not increase give no sizes; that is said in terms of `loop_start`, which the
+/// caller passed, rather than of the negative sizes it would make.
+fn totals_from_starts(loop_start: &[i64], corner_count: usize) -> PyResult<Vec<i64>> {
     let ends = loop_start
         .iter()
         .skip(1)
@@ -168,7 +216,26 @@ fn totals_from_starts(loop_start: &[i64], corner_count: usize) -> Vec<i64> {
     loop_start
         .iter()
         .zip(ends)
-        .map(|(start, end)| end - start)
+        .enumerate()
+        .map(|(i, (&start, end))| {
+            if start < 0 {
+                Err(MeshError::new_err(format!(
+                    "loop_start must be non-negative, but entry {i} is {start}"
+                )))
+            } else if start <= end {
+                Ok(end - start)
+            } else if i + 1 == loop_start.len() {
+                Err(MeshError::new_err(format!(
+                    "loop_start entry {i} is {start}, past the {corner_count} corners of corner_vert"
+                )))
+            } else {
+                Err(MeshError::new_err(format!(
+                    "loop_start must increase when loop_total is not given (each polygon runs \
+                     up to the next one's start), but entry {} is {end}, below entry {i} ({start})",
+                    i + 1
+                )))
+            }
+        })
         .collect()
 }
 

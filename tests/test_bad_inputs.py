@@ -1,0 +1,212 @@
+"""Every bad input of bad_inputs.py against the Python API and against the ``fidmark`` command.
+
+Each refusal is checked for its exact class (not a subclass, not a crash) and its message;
+the command for a non-zero exit, the message as the last line on stderr, nothing on stdout
+and no output file. The command is the workspace's debug build, built here if needed (the
+Rust tests have already built it when ``make test`` runs this).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fidmark
+from bad_inputs import (ARRAY_CASES, FILE_CASES, GOOD, SAME_MESH_ARRAYS, SCAN_CASES,
+                        TEMPLATE_CASES, TOO_BIG, Arrays, Refusal, ScanCase,
+                        assert_same_markers_scaled, bumpy_grid, scaled)
+
+REPO = Path(__file__).resolve().parents[1]
+PROGRESS = re.compile(r"fidmark: [a-z]+\.\.\.$")
+
+
+def ids(cases) -> list[str]:
+    return [getattr(case, "id", None) or case.name for case in cases]
+
+
+def refused(refusal: Refusal, call, *args, **kwargs) -> str:
+    """Calls and checks the refusal: that exact fidmark exception, and its message."""
+    error = getattr(fidmark, refusal.error)
+    with pytest.raises(error) as caught:
+        call(*args, **kwargs)
+    assert type(caught.value) is error, f"{type(caught.value).__name__}: {caught.value}"
+    message = str(caught.value)
+    assert refusal.matches(message), message
+    return message
+
+
+@pytest.fixture(scope="module")
+def scan_files(tmp_path_factory) -> dict[str, Path]:
+    """Each scan case written once as its file (the million triangles are 49 MB of PLY)."""
+    folder = tmp_path_factory.mktemp("scans")
+    return {case.id: case.write(folder) for case in SCAN_CASES}
+
+
+# --- the Python API -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("case", SCAN_CASES, ids=ids(SCAN_CASES))
+def test_bad_scan_arrays(case: ScanCase):
+    started = time.perf_counter()
+    arrays = case.make().kwargs()
+    if case.stage == "mesh":
+        refused(case.refusal, fidmark.Mesh, **arrays)
+    else:
+        refused(case.refusal, fidmark.estimate, fidmark.Mesh(**arrays))
+    # A million triangles took 0.5 s; minutes would be a design problem, not a slow machine.
+    assert time.perf_counter() - started < 30
+
+
+@pytest.mark.parametrize("case", SCAN_CASES, ids=ids(SCAN_CASES))
+def test_bad_scan_files(case: ScanCase, scan_files):
+    path = scan_files[case.id]
+    if case.stage == "mesh":
+        message = refused(case.refusal_of_file, fidmark.load, path)
+        assert str(path) in message, "the message names the file"
+    else:
+        refused(case.refusal_of_file, fidmark.estimate, fidmark.load(path))
+
+
+@pytest.mark.parametrize("case", FILE_CASES, ids=ids(FILE_CASES))
+def test_bad_files(case, tmp_path):
+    path = case.write(tmp_path)
+    message = refused(case.refusal, fidmark.load, path)
+    assert str(path) in message
+
+
+@pytest.mark.parametrize("case", ARRAY_CASES, ids=ids(ARRAY_CASES))
+@pytest.mark.filterwarnings("ignore:overflow encountered in cast:RuntimeWarning")  # numpy 2
+def test_wrong_dtypes_and_shapes(case):
+    refused(Refusal("MeshError", case.message), fidmark.Mesh, **case.kwargs())
+
+
+@pytest.mark.parametrize("name", SAME_MESH_ARRAYS)
+def test_other_dtypes_and_layouts_give_the_same_mesh(name):
+    mesh = fidmark.Mesh(**SAME_MESH_ARRAYS[name]())
+    assert mesh == fidmark.Mesh(**GOOD)
+    np.testing.assert_array_equal(mesh.positions, GOOD["positions"])
+    np.testing.assert_array_equal(mesh.triangles, GOOD["faces"])
+
+
+@pytest.fixture(scope="module")
+def builtin_json() -> str:
+    return fidmark.Template.builtin().to_json()
+
+
+@pytest.mark.parametrize("case", TEMPLATE_CASES, ids=ids(TEMPLATE_CASES))
+def test_bad_templates(case, tmp_path, builtin_json):
+    path = case.write(tmp_path, builtin_json)
+    refused(case.refusal, fidmark.Template.load, path)
+    if path.is_file() and not case.sparse_size:
+        refused(case.refusal, fidmark.Template.from_json, path.read_text())
+
+
+@pytest.fixture(scope="module")
+def ict_too_big(ict_neutral_path) -> tuple[fidmark.Estimate, fidmark.Mesh]:
+    """fidmark's estimate of the ICT neutral head (centimetres), and the head 1000x bigger."""
+    face = fidmark.load(ict_neutral_path)
+    big = Arrays(face.positions, face.loop_start, face.loop_total, face.corner_vert)
+    return fidmark.estimate(face), fidmark.Mesh(**scaled(big, TOO_BIG).kwargs())
+
+
+def test_a_face_1000x_too_big_works(ict_too_big):
+    """fidmark is unit-agnostic: a scan in units 1000x smaller is the same face, and gets the
+    same markers in its own (bigger) numbers. The scale the alignment recovers says so."""
+    small, big = ict_too_big
+    found = fidmark.estimate(big)
+    assert found.markers.names == small.markers.names
+    assert_same_markers_scaled(small.markers.positions, found.markers.positions, TOO_BIG)
+    ratio = small.transform["scale"] / found.transform["scale"]
+    assert ratio == pytest.approx(TOO_BIG, rel=1e-3)
+
+
+# --- the command line -----------------------------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def cli() -> Path:
+    """The ``fidmark`` binary of this checkout (cargo builds it, or finds it up to date)."""
+    run = subprocess.run(["cargo", "build", "--workspace", "--bins", "--quiet",
+                          "--message-format=json"],
+                         cwd=REPO, capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, run.stderr
+    for line in run.stdout.splitlines():
+        message = json.loads(line)
+        if message.get("reason") == "compiler-artifact" and message.get("executable") \
+                and message["target"]["name"] == "fidmark":
+            return Path(message["executable"])
+    raise AssertionError("cargo built no fidmark binary")
+
+
+def refused_by_cli(cli: Path, refusal: Refusal, *args: str | Path) -> str:
+    run = subprocess.run([str(cli), *map(str, args)], capture_output=True, text=True,
+                         timeout=300)
+    assert run.returncode == 1, f"{args}: exit {run.returncode}\n{run.stderr}"
+    assert run.stdout == "", run.stdout
+    # Progress lines ("fidmark: cleanup...") may come first; the rest is the reason.
+    reason = "\n".join(line for line in run.stderr.splitlines() if not PROGRESS.match(line))
+    assert reason.startswith("fidmark: ") and refusal.matches(reason), run.stderr
+    return reason
+
+
+@pytest.mark.parametrize("case", SCAN_CASES, ids=ids(SCAN_CASES))
+def test_cli_refuses_bad_scans(cli, case: ScanCase, scan_files, tmp_path):
+    path = scan_files[case.id]
+    out = {name: tmp_path / name for name in ("clean.ply", "markers.json", "markers.csv")}
+    refusal = case.refusal_of_file
+    commands = [["estimate", path, "--json", out["markers.json"], "--csv", out["markers.csv"]]]
+    if case.stage == "mesh":  # every command that reads a scan refuses it the same way
+        commands += [["info", path], ["clean", path, out["clean.ply"]]]
+    for command in commands:
+        reason = refused_by_cli(cli, refusal, *command)
+        assert str(path) in reason, "the message names the file"
+    assert sorted(tmp_path.iterdir()) == [], "nothing written, not even part of a file"
+
+
+@pytest.mark.parametrize("case", FILE_CASES, ids=ids(FILE_CASES))
+def test_cli_refuses_bad_files(cli, case, tmp_path):
+    path = case.write(tmp_path)
+    before = sorted(tmp_path.iterdir())
+    for command in (["info", path], ["clean", path, tmp_path / "clean.ply"],
+                    ["estimate", path, "--json", tmp_path / "markers.json"]):
+        refused_by_cli(cli, case.refusal, *command)
+    assert sorted(tmp_path.iterdir()) == before
+
+
+@pytest.fixture(scope="module")
+def small_surface(tmp_path_factory) -> Path:
+    """A valid scan for the template cases, read before the template is."""
+    positions, triangles = bumpy_grid(12)
+    path = tmp_path_factory.mktemp("surface") / "surface.obj"
+    path.write_bytes(Arrays.of_triangles(positions, triangles).obj())
+    return path
+
+
+@pytest.mark.parametrize("case", TEMPLATE_CASES, ids=ids(TEMPLATE_CASES))
+def test_cli_refuses_bad_templates(cli, case, tmp_path, builtin_json, small_surface):
+    template = case.write(tmp_path, builtin_json)
+    for command in (["template", "show", template],
+                    ["estimate", small_surface, "--template", template,
+                     "--json", tmp_path / "markers.json"],
+                    ["align", small_surface, "--template", template]):
+        refused_by_cli(cli, case.refusal, *command)
+    assert not (tmp_path / "markers.json").exists()
+
+
+def test_cli_on_a_face_1000x_too_big(cli, ict_too_big, tmp_path):
+    small, big = ict_too_big
+    path = tmp_path / "big.ply"
+    big.save(path)
+    run = subprocess.run([str(cli), "estimate", str(path), "--json", str(tmp_path / "big.json")],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    report = json.loads((tmp_path / "big.json").read_text())
+    assert [m["name"] for m in report["markers"]] == small.markers.names
+    assert_same_markers_scaled(small.markers.positions,
+                               [m["position"] for m in report["markers"]], TOO_BIG)
