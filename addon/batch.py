@@ -8,7 +8,8 @@ as a mesh object named after the file; its markers are estimated and placed as t
 button does; then DIR/<name>.blend and DIR/<name>.json (fidmark's estimate, in the scan's own
 coordinates, plus the scan's path) are written. Progress goes to stdout, failures to stderr,
 and a summary ends the run. Exit status: 0 when every scan worked, 1 when any failed, 2 for
-bad arguments. A failing scan does not stop the others.
+bad arguments (a template that cannot be read or lacks the marker set among them). A failing
+scan does not stop the others.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import bpy
 
 import fidmark
 
-from . import estimation, transfer
+from . import estimation, templates, transfer
 
 OUTPUT_CHOICES = {"empties": "EMPTIES", "vertex_groups": "VERTEX_GROUPS", "both": "BOTH"}
 
@@ -51,6 +52,12 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     if repeated:
         parser.error(f"scans with the same name would overwrite each other's output: "
                      f"{', '.join(repeated)}")
+    # A bad template or marker set would fail every scan the same way: it is a bad argument,
+    # said once before any scan is read.
+    try:
+        templates.marker_set(templates.load_template(args.template), args.markers)
+    except fidmark.FidmarkError as error:
+        parser.error(str(error))
     return args
 
 

@@ -63,6 +63,9 @@ def estimate_mesh(mesh: fidmark.Mesh, options: Options, progress=None) -> fidmar
     Raises a fidmark.FidmarkError subclass when the mesh, the template or the face is no good.
     """
     template = templates.load_template(options.template)
+    # fidmark.estimate raises ValueError for an unknown set (a programming error in Python);
+    # in Blender it is the artist's setting, refused with the sets there are like other input.
+    templates.marker_set(template, options.marker_set)
     return fidmark.estimate(mesh, template=template, markers=options.marker_set,
                             clean=options.clean, progress=progress)
 

@@ -43,7 +43,7 @@ def template_file(setting: str) -> Path | None:
 def load_template(setting: str) -> fidmark.Template:
     """The template a setting names, cached until its file changes.
 
-    Raises fidmark.FileError / fidmark.TemplateError when the file is missing or invalid.
+    Raises fidmark.TemplateError when the file is missing or invalid, worded as fidmark words it.
     """
     path = template_file(setting)
     if path is None:
@@ -52,7 +52,7 @@ def load_template(setting: str) -> fidmark.Template:
         try:
             stat = path.stat()
         except OSError as error:
-            raise fidmark.FileError(f"cannot read the template {path}: {error.strerror}") from None
+            raise fidmark.TemplateError(f"cannot read template {path}: {error.strerror}") from None
         key = (str(path), stat.st_mtime_ns, stat.st_size)
     if key not in _cache:
         _cache.clear()  # one template at a time is what the panel shows; don't hoard old ones

@@ -25,9 +25,10 @@ bpy = pytest.importorskip("bpy", reason="blender_tests need the bpy module (pip 
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
-# The helpers live next to the tests (bridge.py) and use the add-on's sources (addon/);
-# make both importable however pytest is run.
-for path in (HERE, REPO):
+# The helpers live next to the tests (bridge.py) and use the add-on's sources (addon/); the
+# bad-input cases are shared with the Python API's tests (tests/bad_inputs.py). Make all of
+# them importable however pytest is run.
+for path in (HERE, REPO, REPO / "tests"):
     if str(path) not in sys.path:
         sys.path.insert(0, str(path))
 WHEELS = REPO / "target" / "wheels"

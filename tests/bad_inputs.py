@@ -97,6 +97,11 @@ class Arrays:
             corner_vert=np.asarray(triangles, dtype=np.int64).ravel(),
         )
 
+    @classmethod
+    def of_mesh(cls, mesh) -> Arrays:
+        """A fidmark.Mesh's own arrays."""
+        return cls(mesh.positions, mesh.loop_start, mesh.loop_total, mesh.corner_vert)
+
     def kwargs(self) -> dict:
         """Keyword arguments of fidmark.Mesh."""
         return {"positions": self.positions, "loop_start": self.loop_start,

@@ -111,8 +111,8 @@ def test_bad_templates(case, tmp_path, builtin_json):
 def ict_too_big(ict_neutral_path) -> tuple[fidmark.Estimate, fidmark.Mesh]:
     """fidmark's estimate of the ICT neutral head (centimetres), and the head 1000x bigger."""
     face = fidmark.load(ict_neutral_path)
-    big = Arrays(face.positions, face.loop_start, face.loop_total, face.corner_vert)
-    return fidmark.estimate(face), fidmark.Mesh(**scaled(big, TOO_BIG).kwargs())
+    big = scaled(Arrays.of_mesh(face), TOO_BIG)
+    return fidmark.estimate(face), fidmark.Mesh(**big.kwargs())
 
 
 def test_a_face_1000x_too_big_works(ict_too_big):
