@@ -8,13 +8,20 @@ use rayon::prelude::*;
 
 /// Compressed rows: row `i` is `items[offsets[i] .. offsets[i + 1]]`.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct Rows {
+pub struct Rows<T = u32> {
     offsets: Vec<u32>,
-    items: Vec<u32>,
+    items: Vec<T>,
 }
 
-impl Rows {
-    pub fn row(&self, i: usize) -> &[u32] {
+impl Rows<u32> {
+    /// Groups `(row, item)` pairs into rows by counting sort; items keep their input order.
+    fn from_pairs(row_count: usize, pairs: impl Iterator<Item = (u32, u32)> + Clone) -> Self {
+        Self::from_pairs_with(row_count, pairs)
+    }
+}
+
+impl<T: Copy + Default> Rows<T> {
+    pub fn row(&self, i: usize) -> &[T] {
         &self.items[self.offsets[i] as usize..self.offsets[i + 1] as usize]
     }
 
@@ -27,7 +34,7 @@ impl Rows {
     }
 
     /// Groups `(row, item)` pairs into rows by counting sort; items keep their input order.
-    fn from_pairs(row_count: usize, pairs: impl Iterator<Item = (u32, u32)> + Clone) -> Self {
+    fn from_pairs_with(row_count: usize, pairs: impl Iterator<Item = (u32, T)> + Clone) -> Self {
         let mut offsets = vec![0u32; row_count + 1];
         for (row, _) in pairs.clone() {
             offsets[row as usize + 1] += 1;
@@ -36,7 +43,7 @@ impl Rows {
             offsets[i + 1] += offsets[i];
         }
         let mut cursor = offsets.clone();
-        let mut items = vec![0u32; offsets[row_count] as usize];
+        let mut items = vec![T::default(); offsets[row_count] as usize];
         for (row, item) in pairs {
             items[cursor[row as usize] as usize] = item;
             cursor[row as usize] += 1;
@@ -60,7 +67,7 @@ pub struct Topology {
 
 impl Topology {
     pub fn new(vertex_count: usize, triangles: &[[u32; 3]]) -> Self {
-        let (edges, edge_faces, face_edges) = build_edges(triangles);
+        let (edges, edge_faces, face_edges) = build_edges(vertex_count, triangles);
         let vertex_faces = Rows::from_pairs(
             vertex_count,
             triangles
@@ -259,34 +266,41 @@ impl Topology {
     }
 }
 
-/// Sorts the 3F triangle sides by their undirected edge; runs of equal keys are the edges,
-/// and the faces of each run, in order, are that edge's faces.
-fn build_edges(triangles: &[[u32; 3]]) -> (Vec<[u32; 2]>, Rows, Vec<[u32; 3]>) {
-    let mut sides: Vec<(u64, u32)> = triangles
-        .par_iter()
-        .enumerate()
-        .flat_map_iter(|(f, t)| {
-            (0..3).map(move |k| {
-                let (a, b) = (t[k], t[(k + 1) % 3]);
-                let key = ((a.min(b) as u64) << 32) | a.max(b) as u64;
-                (key, (f * 3 + k) as u32)
-            })
+/// Groups the 3F triangle sides by their undirected edge (smaller vertex, larger vertex):
+/// a counting sort by the smaller vertex, then a sort of each vertex's few sides by the
+/// larger one. Runs of equal keys are the edges, in ascending order, and each run's faces
+/// come in side order. Two linear passes over the sides instead of a comparison sort of all
+/// of them: this is rebuilt after every cleanup step, so it is on the cleanup's hot path.
+fn build_edges(
+    vertex_count: usize,
+    triangles: &[[u32; 3]],
+) -> (Vec<[u32; 2]>, Rows, Vec<[u32; 3]>) {
+    let sides = triangles.iter().enumerate().flat_map(|(f, t)| {
+        (0..3).map(move |k| {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            (a.min(b), (a.max(b), (f * 3 + k) as u32))
         })
-        .collect();
-    sides.par_sort_unstable();
-
-    let mut edges = Vec::with_capacity(sides.len() / 2 + 1);
-    let mut offsets = Vec::with_capacity(sides.len() / 2 + 2);
-    let mut items = Vec::with_capacity(sides.len());
+    });
+    let by_low = Rows::from_pairs_with(vertex_count, sides);
+    let mut edges = Vec::with_capacity(by_low.items.len() / 2 + 1);
+    let mut offsets = Vec::with_capacity(by_low.items.len() / 2 + 2);
+    let mut items = Vec::with_capacity(by_low.items.len());
     let mut face_edges = vec![[0u32; 3]; triangles.len()];
-    for (i, &(key, side)) in sides.iter().enumerate() {
-        if i == 0 || sides[i - 1].0 != key {
-            offsets.push(items.len() as u32);
-            edges.push([(key >> 32) as u32, key as u32]);
+    let mut row: Vec<(u32, u32)> = Vec::new();
+    for low in 0..vertex_count {
+        row.clear();
+        row.extend_from_slice(by_low.row(low));
+        // Sides arrive in side order, so a stable sort by the larger vertex keeps it.
+        row.sort_by_key(|&(high, _)| high);
+        for (i, &(high, side)) in row.iter().enumerate() {
+            if i == 0 || row[i - 1].0 != high {
+                offsets.push(items.len() as u32);
+                edges.push([low as u32, high]);
+            }
+            let edge = edges.len() as u32 - 1;
+            items.push(side / 3);
+            face_edges[side as usize / 3][side as usize % 3] = edge;
         }
-        let edge = edges.len() as u32 - 1;
-        items.push(side / 3);
-        face_edges[side as usize / 3][side as usize % 3] = edge;
     }
     offsets.push(items.len() as u32);
     (edges, Rows { offsets, items }, face_edges)
