@@ -20,8 +20,10 @@
 use std::collections::{HashMap, HashSet};
 
 use faer::prelude::*;
+use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMat, Triplet};
 use glam::{Vec2, Vec3};
+use rayon::prelude::*;
 
 use super::work::Work;
 use super::{CleanupOptions, HoleReport, SkippedHole};
@@ -63,37 +65,33 @@ pub fn fill_all(work: &mut Work, options: &CleanupOptions) -> HoleReport {
         })
         .expect("at least two loops");
     let context = Context::new(work, topology);
-    for (l, border) in loops.iter().enumerate() {
-        if l == outer {
-            continue;
-        }
-        let skip = |reason: String| SkippedHole {
-            border_vertices: border.len(),
-            reason,
-        };
-        if border.len() > options.max_hole_vertices {
-            report.skipped.push(skip(format!(
-                "its border has more than max_hole_vertices = {} vertices",
-                options.max_hole_vertices
-            )));
-            continue;
-        }
-        if border.iter().collect::<HashSet<_>>().len() != border.len() {
-            report
-                .skipped
-                .push(skip("its border touches itself".into()));
-            continue;
-        }
-        match fill(work, &context, border, options) {
-            Ok(filled) => {
+    // Holes are filled side by side: each patch reads only the unchanged mesh and keeps
+    // its new vertices to itself until it is added, in loop order, so the result does not
+    // depend on the number of threads.
+    let holes: Vec<(usize, &Vec<u32>)> = loops
+        .iter()
+        .enumerate()
+        .filter(|&(l, _)| l != outer)
+        .collect();
+    let patches: Vec<Result<Filled, String>> = holes
+        .par_iter()
+        .map(|&(_, border)| fill(work, &context, border, options))
+        .collect();
+    for ((_, border), patch) in holes.into_iter().zip(patches) {
+        match patch {
+            Ok(patch) => {
                 report.filled += 1;
-                report.vertices_added += filled.vertices;
-                report.triangles_added += filled.triangles;
+                report.vertices_added += patch.added.len();
+                report.triangles_added += patch.triangles.len();
                 report.max_patch_normal_angle_degrees = report
                     .max_patch_normal_angle_degrees
-                    .max(filled.max_normal_angle_degrees);
+                    .max(patch.max_normal_angle_degrees);
+                patch.add_to(work);
             }
-            Err(reason) => report.skipped.push(skip(reason)),
+            Err(reason) => report.skipped.push(SkippedHole {
+                border_vertices: border.len(),
+                reason,
+            }),
         }
     }
     report
@@ -154,34 +152,108 @@ impl Context {
     }
 }
 
-struct Filled {
-    vertices: usize,
-    triangles: usize,
-    max_normal_angle_degrees: f32,
-}
-
-/// A patch under construction: global vertex ids, its triangles, and per-vertex data.
-struct Patch {
+/// A patch under construction. Vertices below `base` are the mesh's; the patch's own new
+/// vertices are numbered from `base` on and live in `added` until the patch is added to the
+/// mesh.
+struct Patch<'a> {
+    mesh: &'a [Vec3],
+    base: u32,
+    added: Vec<Vec3>,
     triangles: Vec<[u32; 3]>,
-    /// Vertices created for this hole (global ids).
-    inner: Vec<u32>,
+    /// Edge-length scale at every patch vertex (border and new).
     scale: HashMap<u32, f32>,
     uv: HashMap<u32, Vec2>,
 }
 
+impl Patch<'_> {
+    fn position(&self, v: u32) -> Vec3 {
+        match v.checked_sub(self.base) {
+            Some(i) => self.added[i as usize],
+            None => self.mesh[v as usize],
+        }
+    }
+
+    fn add_vertex(&mut self, position: Vec3) -> u32 {
+        self.added.push(position);
+        self.base + self.added.len() as u32 - 1
+    }
+
+    /// The new vertices, in the order they were made.
+    fn inner(&self) -> std::ops::Range<u32> {
+        self.base..self.base + self.added.len() as u32
+    }
+
+    fn max_normal_angle(&self) -> f32 {
+        max_normal_angle(|v| self.position(v), &self.triangles)
+    }
+
+    fn finish(self) -> Filled {
+        Filled {
+            max_normal_angle_degrees: self.max_normal_angle(),
+            uvs: self
+                .triangles
+                .iter()
+                .map(|t| t.map(|v| self.uv[&v]))
+                .collect(),
+            base: self.base,
+            added: self.added,
+            triangles: self.triangles,
+        }
+    }
+}
+
+/// A filled hole, ready to be added to the mesh.
+struct Filled {
+    base: u32,
+    added: Vec<Vec3>,
+    triangles: Vec<[u32; 3]>,
+    uvs: Vec<[Vec2; 3]>,
+    max_normal_angle_degrees: f32,
+}
+
+impl Filled {
+    /// Adds the new vertices and the triangles to the mesh, renumbering the new vertices
+    /// after the mesh's current last one.
+    fn add_to(self, work: &mut Work) {
+        let first = work.positions.len() as u32;
+        let renumber = |v: u32| match v.checked_sub(self.base) {
+            Some(i) => first + i,
+            None => v,
+        };
+        for &q in &self.added {
+            work.add_vertex(q);
+        }
+        for (t, uvs) in self.triangles.iter().zip(&self.uvs) {
+            work.add_triangle(t.map(renumber), *uvs);
+        }
+    }
+}
+
+/// Fills one hole: the patch's new vertices and triangles, or why the hole is left open.
 fn fill(
-    work: &mut Work,
+    work: &Work,
     context: &Context,
     border: &[u32],
     options: &CleanupOptions,
 ) -> Result<Filled, String> {
+    if border.len() > options.max_hole_vertices {
+        return Err(format!(
+            "its border has more than max_hole_vertices = {} vertices",
+            options.max_hole_vertices
+        ));
+    }
+    if border.iter().collect::<HashSet<_>>().len() != border.len() {
+        return Err("its border touches itself".into());
+    }
     // The border is walked along its faces' orientation; the patch runs it the other way.
     let ring: Vec<u32> = border.iter().rev().copied().collect();
-    let triangles = min_area_triangulation(work, context, &ring)
+    let triangles = min_area_triangulation(&work.positions, context, &ring)
         .ok_or("every triangulation of it would repeat an edge the mesh already has")?;
     let mut patch = Patch {
+        mesh: &work.positions,
+        base: work.positions.len() as u32,
+        added: Vec::new(),
         triangles,
-        inner: Vec::new(),
         scale: ring
             .iter()
             .map(|&v| (v, context.scale[v as usize]))
@@ -192,63 +264,55 @@ fn fill(
             .collect(),
     };
     if options.fair_holes {
-        refine(work, context, &mut patch);
-        if !patch.inner.is_empty() {
-            let flat: Vec<Vec3> = patch
-                .inner
-                .iter()
-                .map(|&v| work.positions[v as usize])
-                .collect();
-            fair(work, context, &ring, &patch, Fairing::Smooth)?;
-            let smooth = max_normal_angle(work, &patch.triangles);
+        refine(context, &mut patch);
+        if !patch.added.is_empty() {
+            let flat = patch.added.clone();
+            fair(&work.triangles, context, &ring, &mut patch, Fairing::Smooth)?;
+            let smooth = patch.max_normal_angle();
             if smooth > FOLD_DEGREES {
                 // Folded: fair the flat patch again as a membrane, and keep the flatter one.
-                let faired: Vec<Vec3> = patch
-                    .inner
-                    .iter()
-                    .map(|&v| work.positions[v as usize])
-                    .collect();
-                for (&v, &q) in patch.inner.iter().zip(&flat) {
-                    work.positions[v as usize] = q;
-                }
-                fair(work, context, &ring, &patch, Fairing::Membrane)?;
-                if max_normal_angle(work, &patch.triangles) >= smooth {
-                    for (&v, &q) in patch.inner.iter().zip(&faired) {
-                        work.positions[v as usize] = q;
-                    }
+                let faired = std::mem::replace(&mut patch.added, flat);
+                fair(
+                    &work.triangles,
+                    context,
+                    &ring,
+                    &mut patch,
+                    Fairing::Membrane,
+                )?;
+                if patch.max_normal_angle() >= smooth {
+                    patch.added = faired;
                 }
             }
         }
     }
-    let max_normal_angle_degrees = max_normal_angle(work, &patch.triangles);
-    for &t in &patch.triangles {
-        let uvs = t.map(|v| patch.uv[&v]);
-        work.add_triangle(t, uvs);
-    }
-    Ok(Filled {
-        vertices: patch.inner.len(),
-        triangles: patch.triangles.len(),
-        max_normal_angle_degrees,
-    })
+    Ok(patch.finish())
 }
 
 /// Minimum-area triangulation of a closed polygon (Barequet-Sharir / Liepa dynamic
 /// programme): `cost[i][j]` is the least area that triangulates the polygon from vertex i to
 /// vertex j. An edge that already exists in the mesh between two non-consecutive border
 /// vertices costs infinity. Triangles come out oriented along `ring`.
-fn min_area_triangulation(work: &Work, context: &Context, ring: &[u32]) -> Option<Vec<[u32; 3]>> {
+fn min_area_triangulation(
+    positions: &[Vec3],
+    context: &Context,
+    ring: &[u32],
+) -> Option<Vec<[u32; 3]>> {
     let n = ring.len();
     if n == 3 {
         return Some(vec![[ring[0], ring[1], ring[2]]]);
     }
-    let p = |i: usize| work.positions[ring[i] as usize];
+    let points: Vec<Vec3> = ring.iter().map(|&v| positions[v as usize]).collect();
     let chord_ok = |i: usize, j: usize| {
         j == i + 1 || (i == 0 && j == n - 1) || !context.has_edge(ring[i], ring[j])
     };
+    // cost[i * n + j] for i < j; `below[j * n + i]` holds the same value, so that the inner
+    // loop over k reads both of its terms from consecutive memory.
     let mut cost = vec![f32::INFINITY; n * n];
+    let mut below = vec![f32::INFINITY; n * n];
     let mut split = vec![u32::MAX; n * n];
     for i in 0..n - 1 {
         cost[i * n + i + 1] = 0.0;
+        below[(i + 1) * n + i] = 0.0;
     }
     for gap in 2..n {
         for i in 0..n - gap {
@@ -256,18 +320,26 @@ fn min_area_triangulation(work: &Work, context: &Context, ring: &[u32]) -> Optio
             if !chord_ok(i, j) {
                 continue;
             }
-            let (a, b) = (p(i), p(j));
-            for k in i + 1..j {
-                let c = cost[i * n + k] + cost[k * n + j];
-                if !c.is_finite() {
+            let (a, b) = (points[i], points[j]);
+            let (mut best, mut best_k) = (f32::INFINITY, u32::MAX);
+            let left = &cost[i * n + i + 1..i * n + j];
+            let right = &below[j * n + i + 1..j * n + j];
+            for (k, (&l, &r)) in (i + 1..j).zip(left.iter().zip(right)) {
+                // Areas are never negative, so a split already dearer than the best cannot
+                // win and its triangle's area is not needed.
+                let c = l + r;
+                if c >= best {
                     continue;
                 }
-                let area = 0.5 * (p(k) - a).cross(b - a).length();
-                if c + area < cost[i * n + j] {
-                    cost[i * n + j] = c + area;
-                    split[i * n + j] = k as u32;
+                let area = 0.5 * (points[k] - a).cross(b - a).length();
+                if c + area < best {
+                    best = c + area;
+                    best_k = k as u32;
                 }
             }
+            cost[i * n + j] = best;
+            below[j * n + i] = best;
+            split[i * n + j] = best_k;
         }
     }
     if !cost[n - 1].is_finite() {
@@ -290,13 +362,14 @@ fn min_area_triangulation(work: &Work, context: &Context, ring: &[u32]) -> Optio
 /// Liepa's refinement: a triangle is split at its centroid when the centroid is farther
 /// (by sqrt 2) from each corner than both the corner's and the centroid's edge-length
 /// scale; after each round of splits, edges are flipped toward a Delaunay patch.
-fn refine(work: &mut Work, context: &Context, patch: &mut Patch) {
+fn refine(context: &Context, patch: &mut Patch) {
     const DENSITY: f32 = std::f32::consts::SQRT_2;
     for _ in 0..MAX_REFINE_ROUNDS {
         let mut split_any = false;
-        let mut next = Vec::with_capacity(patch.triangles.len() * 3);
-        for &t in &patch.triangles {
-            let [a, b, c] = t.map(|v| work.positions[v as usize]);
+        let current = std::mem::take(&mut patch.triangles);
+        let mut next = Vec::with_capacity(current.len() * 3);
+        for &t in &current {
+            let [a, b, c] = t.map(|v| patch.position(v));
             let centre = (a + b + c) / 3.0;
             let scale = t.iter().map(|v| patch.scale[v]).sum::<f32>() / 3.0;
             let splits = t.iter().zip([a, b, c]).all(|(v, corner)| {
@@ -304,8 +377,7 @@ fn refine(work: &mut Work, context: &Context, patch: &mut Patch) {
                 d > scale && d > patch.scale[v]
             });
             if splits {
-                let m = work.add_vertex(centre);
-                patch.inner.push(m);
+                let m = patch.add_vertex(centre);
                 patch.scale.insert(m, scale);
                 let uv = t.iter().map(|v| patch.uv[v]).sum::<Vec2>() / 3.0;
                 patch.uv.insert(m, uv);
@@ -319,17 +391,16 @@ fn refine(work: &mut Work, context: &Context, patch: &mut Patch) {
         if !split_any {
             break;
         }
-        relax(work, context, patch);
+        relax(context, patch);
     }
-    relax(work, context, patch);
+    relax(context, patch);
 }
 
 /// Flips interior patch edges whose two opposite angles add up to more than pi (the
 /// Delaunay criterion), until none does or a round limit is reached. A flip that would make
 /// an edge the mesh already has (between two border vertices) is refused.
-fn relax(work: &Work, context: &Context, patch: &mut Patch) {
+fn relax(context: &Context, patch: &mut Patch) {
     const MAX_FLIP_ROUNDS: usize = 20;
-    let p = |v: u32| work.positions[v as usize];
     for _ in 0..MAX_FLIP_ROUNDS {
         let mut flipped = false;
         let mut by_edge: HashMap<[u32; 2], Vec<usize>> = HashMap::new();
@@ -357,6 +428,7 @@ fn relax(work: &Work, context: &Context, patch: &mut Patch) {
             if c == d || edge_set.contains(&new_edge) || context.has_edge(c, d) {
                 continue;
             }
+            let p = |v: u32| patch.position(v);
             let angle = |o: u32| (p(a) - p(o)).angle_between(p(b) - p(o));
             if angle(c) + angle(d) <= std::f32::consts::PI + 1e-4 {
                 continue;
@@ -387,19 +459,14 @@ fn relax(work: &Work, context: &Context, patch: &mut Patch) {
 /// ("umbrella") weights make the patch sag wherever its edges are shorter or longer than
 /// the mesh's, and the first patch is flat, so its own cotangents are only a start.
 fn fair(
-    work: &mut Work,
+    mesh_triangles: &[[u32; 3]],
     context: &Context,
     ring: &[u32],
-    patch: &Patch,
+    patch: &mut Patch,
     fairing: Fairing,
 ) -> Result<(), String> {
     const ROUNDS: usize = 3;
-    let unknown: HashMap<u32, usize> = patch
-        .inner
-        .iter()
-        .enumerate()
-        .map(|(i, &v)| (v, i))
-        .collect();
+    let unknown = |v: u32| v.checked_sub(patch.base).map(|i| i as usize);
     // Triangles around every patch and border vertex: the patch's, and the mesh's at the border.
     let mut around: HashMap<u32, Vec<[u32; 3]>> = HashMap::new();
     for t in &patch.triangles {
@@ -412,18 +479,19 @@ fn fair(
             .topology
             .vertex_faces(v as usize)
             .iter()
-            .map(|&f| work.triangles[f as usize]);
+            .map(|&f| mesh_triangles[f as usize]);
         around.entry(v).or_default().extend(mesh_faces);
     }
+    let mut symbolic: Option<SymbolicLu<usize>> = None;
     for _ in 0..ROUNDS {
         let rows: HashMap<u32, Vec<(u32, f64)>> = around
             .iter()
-            .map(|(&w, faces)| (w, laplacian_row(&work.positions, w, faces)))
+            .map(|(&w, faces)| (w, laplacian_row(|v| patch.position(v), w, faces)))
             .collect();
-        let n = patch.inner.len();
+        let n = patch.added.len();
         let mut triplets = Vec::new();
         let mut rhs = Mat::<f64>::zeros(n, 3);
-        for (row, &u) in patch.inner.iter().enumerate() {
+        for (row, u) in patch.inner().enumerate() {
             // (L L x)_u = sum over w of L_uw * L(x)_w.
             let mut coefficients: HashMap<u32, f64> = HashMap::new();
             match fairing {
@@ -442,10 +510,10 @@ fn fair(
                 }
             }
             for (z, c) in coefficients {
-                match unknown.get(&z) {
-                    Some(&col) => triplets.push(Triplet::new(row, col, c)),
+                match unknown(z) {
+                    Some(col) => triplets.push(Triplet::new(row, col, c)),
                     None => {
-                        let q = work.positions[z as usize].as_dvec3();
+                        let q = patch.position(z).as_dvec3();
                         for axis in 0..3 {
                             rhs[(row, axis)] -= c * q[axis];
                         }
@@ -455,11 +523,19 @@ fn fair(
         }
         let matrix = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
             .map_err(|e| format!("the fairing system could not be built ({e:?})"))?;
-        let lu = matrix
-            .sp_lu()
+        // Every round has the same pattern (the patch's triangles do not change, and no
+        // weight is zero), so the ordering and symbolic factorisation are done once.
+        let symbolic = match &symbolic {
+            Some(symbolic) => symbolic,
+            None => symbolic.insert(
+                SymbolicLu::try_new(matrix.symbolic())
+                    .map_err(|e| format!("the fairing system could not be ordered ({e:?})"))?,
+            ),
+        };
+        let lu = Lu::try_new_with_symbolic(symbolic.clone(), matrix.as_ref())
             .map_err(|e| format!("the fairing system is singular ({e:?})"))?;
         let solution = lu.solve(&rhs);
-        for (i, &v) in patch.inner.iter().enumerate() {
+        for (i, added) in patch.added.iter_mut().enumerate() {
             let q = Vec3::new(
                 solution[(i, 0)] as f32,
                 solution[(i, 1)] as f32,
@@ -468,7 +544,7 @@ fn fair(
             if !q.is_finite() {
                 return Err("the fairing solve gave non-finite positions".into());
             }
-            work.positions[v as usize] = q;
+            *added = q;
         }
     }
     Ok(())
@@ -477,9 +553,9 @@ fn fair(
 /// Row `w` of the normalised cotangent Laplacian, `L(x)_w = sum_z c_wz (x_z - x_w) / sum_z
 /// c_wz`, from the triangles around `w`. Cotangents of obtuse angles are negative and would
 /// let the system lose its diagonal dominance; they are clamped to a small positive weight.
-fn laplacian_row(positions: &[Vec3], w: u32, faces: &[[u32; 3]]) -> Vec<(u32, f64)> {
+fn laplacian_row(position: impl Fn(u32) -> Vec3, w: u32, faces: &[[u32; 3]]) -> Vec<(u32, f64)> {
     const MIN_WEIGHT: f64 = 0.05;
-    let p = |v: u32| positions[v as usize].as_dvec3();
+    let p = |v: u32| position(v).as_dvec3();
     let mut weights: Vec<(u32, f64)> = Vec::new();
     let mut add = |z: u32, c: f64| match weights.iter_mut().find(|(y, _)| *y == z) {
         Some((_, total)) => *total += c,
@@ -506,9 +582,9 @@ fn laplacian_row(positions: &[Vec3], w: u32, faces: &[[u32; 3]]) -> Vec<(u32, f6
 }
 
 /// Largest angle between the normals of two patch triangles that share an edge.
-fn max_normal_angle(work: &Work, triangles: &[[u32; 3]]) -> f32 {
+fn max_normal_angle(position: impl Fn(u32) -> Vec3, triangles: &[[u32; 3]]) -> f32 {
     let normal = |t: &[u32; 3]| {
-        let [a, b, c] = t.map(|v| work.positions[v as usize]);
+        let [a, b, c] = t.map(&position);
         (b - a).cross(c - a).normalize_or_zero()
     };
     let mut by_edge: HashMap<[u32; 2], Vec<usize>> = HashMap::new();
