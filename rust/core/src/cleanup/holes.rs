@@ -178,11 +178,6 @@ impl Patch<'_> {
         self.base + self.added.len() as u32 - 1
     }
 
-    /// The new vertices, in the order they were made.
-    fn inner(&self) -> std::ops::Range<u32> {
-        self.base..self.base + self.added.len() as u32
-    }
-
     fn max_normal_angle(&self) -> f32 {
         max_normal_angle(|v| self.position(v), &self.triangles)
     }
@@ -403,29 +398,24 @@ fn relax(context: &Context, patch: &mut Patch) {
     const MAX_FLIP_ROUNDS: usize = 20;
     for _ in 0..MAX_FLIP_ROUNDS {
         let mut flipped = false;
-        let mut by_edge: HashMap<[u32; 2], Vec<usize>> = HashMap::new();
-        for (f, t) in patch.triangles.iter().enumerate() {
-            for s in 0..3 {
-                let (a, b) = (t[s], t[(s + 1) % 3]);
-                by_edge.entry([a.min(b), a.max(b)]).or_default().push(f);
-            }
-        }
-        let mut edge_set: HashSet<[u32; 2]> = by_edge.keys().copied().collect();
+        let sides = sorted_sides(&patch.triangles);
+        let mut present: Vec<[u32; 2]> = sides.iter().map(|&(e, _)| e).collect();
+        present.dedup();
+        // Edges made and unmade by this round's flips, over the ones it started with.
+        let (mut made, mut unmade) = (HashSet::new(), HashSet::new());
+        let exists = |edge: [u32; 2], made: &HashSet<[u32; 2]>, unmade: &HashSet<[u32; 2]>| {
+            made.contains(&edge)
+                || (!unmade.contains(&edge) && present.binary_search(&edge).is_ok())
+        };
         let mut changed = vec![false; patch.triangles.len()];
-        let mut edges: Vec<_> = by_edge
-            .into_iter()
-            .filter(|(_, fs)| fs.len() == 2)
-            .collect();
-        edges.sort_unstable_by_key(|(key, _)| *key);
-        for ([a, b], fs) in edges {
-            let (f, g) = (fs[0], fs[1]);
+        for ([a, b], [f, g]) in interior_edges(&sides) {
             if changed[f] || changed[g] {
                 continue;
             }
             let apex = |t: [u32; 3]| *t.iter().find(|&&v| v != a && v != b).expect("third vertex");
             let (c, d) = (apex(patch.triangles[f]), apex(patch.triangles[g]));
             let new_edge = [c.min(d), c.max(d)];
-            if c == d || edge_set.contains(&new_edge) || context.has_edge(c, d) {
+            if c == d || exists(new_edge, &made, &unmade) || context.has_edge(c, d) {
                 continue;
             }
             let p = |v: u32| patch.position(v);
@@ -439,8 +429,10 @@ fn relax(context: &Context, patch: &mut Patch) {
             let (from, to) = (t[(k + 1) % 3], t[(k + 2) % 3]);
             patch.triangles[f] = [c, from, d];
             patch.triangles[g] = [d, to, c];
-            edge_set.remove(&[a, b]);
-            edge_set.insert([c.min(d), c.max(d)]);
+            made.remove(&[a, b]);
+            unmade.insert([a, b]);
+            unmade.remove(&new_edge);
+            made.insert(new_edge);
             changed[f] = true;
             changed[g] = true;
             flipped = true;
@@ -449,6 +441,33 @@ fn relax(context: &Context, patch: &mut Patch) {
             break;
         }
     }
+}
+
+fn edge_key(a: u32, b: u32) -> [u32; 2] {
+    [a.min(b), a.max(b)]
+}
+
+/// Every triangle side by its undirected edge, sorted: runs of one key are an edge's faces,
+/// in face order. (The relaxation rebuilds this after every round of flips; a hash map
+/// rebuilt that often cost more than the flips.)
+fn sorted_sides(triangles: &[[u32; 3]]) -> Vec<([u32; 2], usize)> {
+    let mut sides: Vec<([u32; 2], usize)> = triangles
+        .iter()
+        .enumerate()
+        .flat_map(|(f, t)| (0..3).map(move |s| (edge_key(t[s], t[(s + 1) % 3]), f)))
+        .collect();
+    sides.sort_unstable();
+    sides
+}
+
+/// The edges with exactly two faces, in key order, from `sorted_sides`.
+fn interior_edges(
+    sides: &[([u32; 2], usize)],
+) -> impl Iterator<Item = ([u32; 2], [usize; 2])> + '_ {
+    sides
+        .chunk_by(|x, y| x.0 == y.0)
+        .filter(|run| run.len() == 2)
+        .map(|run| (run[0].0, [run[0].1, run[1].1]))
 }
 
 /// Solves the bi-Laplace equation for the patch's new vertices. The Laplacian at a vertex
@@ -466,50 +485,69 @@ fn fair(
     fairing: Fairing,
 ) -> Result<(), String> {
     const ROUNDS: usize = 3;
+    let n = patch.added.len();
+    // Rows of the Laplacian are needed at the new vertices (numbered 0..n, as unknowns)
+    // and at the border (n.. in ring order).
     let unknown = |v: u32| v.checked_sub(patch.base).map(|i| i as usize);
+    let border: HashMap<u32, usize> = ring.iter().enumerate().map(|(i, &v)| (v, n + i)).collect();
+    let row_of = |v: u32| unknown(v).or_else(|| border.get(&v).copied());
+    let vertex_of = |i: usize| {
+        if i < n {
+            patch.base + i as u32
+        } else {
+            ring[i - n]
+        }
+    };
     // Triangles around every patch and border vertex: the patch's, and the mesh's at the border.
-    let mut around: HashMap<u32, Vec<[u32; 3]>> = HashMap::new();
+    let mut around: Vec<Vec<[u32; 3]>> = vec![Vec::new(); n + ring.len()];
     for t in &patch.triangles {
         for &v in t {
-            around.entry(v).or_default().push(*t);
+            around[row_of(v).expect("a patch vertex is new or on the border")].push(*t);
         }
     }
-    for &v in ring {
+    for (i, &v) in ring.iter().enumerate() {
         let mesh_faces = context
             .topology
             .vertex_faces(v as usize)
             .iter()
             .map(|&f| mesh_triangles[f as usize]);
-        around.entry(v).or_default().extend(mesh_faces);
+        around[n + i].extend(mesh_faces);
     }
     let mut symbolic: Option<SymbolicLu<usize>> = None;
     for _ in 0..ROUNDS {
-        let rows: HashMap<u32, Vec<(u32, f64)>> = around
+        let rows: Vec<Vec<(u32, f64)>> = around
             .iter()
-            .map(|(&w, faces)| (w, laplacian_row(|v| patch.position(v), w, faces)))
+            .enumerate()
+            .map(|(i, faces)| laplacian_row(|v| patch.position(v), vertex_of(i), faces))
             .collect();
-        let n = patch.added.len();
         let mut triplets = Vec::new();
         let mut rhs = Mat::<f64>::zeros(n, 3);
-        for (row, u) in patch.inner().enumerate() {
-            // (L L x)_u = sum over w of L_uw * L(x)_w.
-            let mut coefficients: HashMap<u32, f64> = HashMap::new();
+        let mut coefficients: Vec<(u32, f64)> = Vec::new();
+        for (row, laplacian) in rows[..n].iter().enumerate() {
+            coefficients.clear();
+            let mut add = |z: u32, c: f64| match coefficients.iter_mut().find(|(y, _)| *y == z) {
+                Some((_, total)) => *total += c,
+                None => coefficients.push((z, c)),
+            };
             match fairing {
+                // (L L x)_u = sum over w of L_uw * L(x)_w.
                 Fairing::Smooth => {
-                    for &(w, luw) in &rows[&u] {
-                        for &(z, lwz) in &rows[&w] {
-                            *coefficients.entry(z).or_default() += luw * lwz;
+                    for &(w, luw) in laplacian {
+                        let next =
+                            &rows[row_of(w).expect("a neighbour of a new vertex is in the patch")];
+                        for &(z, lwz) in next {
+                            add(z, luw * lwz);
                         }
                     }
                 }
                 // L(x)_u = 0: the patch meets the border, not the ring around it.
                 Fairing::Membrane => {
-                    for &(z, luz) in &rows[&u] {
-                        *coefficients.entry(z).or_default() += luz;
+                    for &(z, luz) in laplacian {
+                        add(z, luz);
                     }
                 }
             }
-            for (z, c) in coefficients {
+            for &(z, c) in &coefficients {
                 match unknown(z) {
                     Some(col) => triplets.push(Triplet::new(row, col, c)),
                     None => {
@@ -587,19 +625,10 @@ fn max_normal_angle(position: impl Fn(u32) -> Vec3, triangles: &[[u32; 3]]) -> f
         let [a, b, c] = t.map(&position);
         (b - a).cross(c - a).normalize_or_zero()
     };
-    let mut by_edge: HashMap<[u32; 2], Vec<usize>> = HashMap::new();
-    for (f, t) in triangles.iter().enumerate() {
-        for s in 0..3 {
-            let (a, b) = (t[s], t[(s + 1) % 3]);
-            by_edge.entry([a.min(b), a.max(b)]).or_default().push(f);
-        }
-    }
-    by_edge
-        .values()
-        .filter(|fs| fs.len() == 2)
-        .map(|fs| {
-            normal(&triangles[fs[0]])
-                .angle_between(normal(&triangles[fs[1]]))
+    interior_edges(&sorted_sides(triangles))
+        .map(|(_, [f, g])| {
+            normal(&triangles[f])
+                .angle_between(normal(&triangles[g]))
                 .to_degrees()
         })
         .fold(0.0, f32::max)
