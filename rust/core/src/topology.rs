@@ -148,6 +148,9 @@ impl Topology {
         if faces.len() < 2 {
             return faces.len();
         }
+        if self.is_one_manifold_fan(v, faces) {
+            return 1;
+        }
         let mut edges: Vec<u32> = faces
             .iter()
             .flat_map(|&f| self.edges_at_vertex(f as usize, v))
@@ -165,6 +168,37 @@ impl Topology {
             }
         }
         fans.count()
+    }
+
+    /// Whether walking around `v` from its first face, across edges with two faces each,
+    /// reaches all of its faces: the case of almost every vertex, answered without the
+    /// allocations of the general count. False where the walk meets an edge with more
+    /// than two faces or leaves faces out, which the general count then sorts out.
+    fn is_one_manifold_fan(&self, v: u32, faces: &[u32]) -> bool {
+        let start = faces[0];
+        let mut reached = 1;
+        for first_edge in self.edges_at_vertex(start as usize, v) {
+            let (mut face, mut edge) = (start, first_edge);
+            loop {
+                let around = self.edge_faces(edge as usize);
+                match around {
+                    [_] => break,
+                    &[a, b] => face = if a == face { b } else { a },
+                    _ => return false,
+                }
+                if face == start {
+                    // Closed: the walk went all the way round.
+                    return reached == faces.len();
+                }
+                reached += 1;
+                if reached > faces.len() {
+                    return false;
+                }
+                let [e1, e2] = self.edges_at_vertex(face as usize, v);
+                edge = if e1 == edge { e2 } else { e1 };
+            }
+        }
+        reached == faces.len()
     }
 
     /// The two edges of triangle `face` that meet at vertex `v`.

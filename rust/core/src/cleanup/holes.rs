@@ -316,20 +316,28 @@ fn min_area_triangulation(
                 continue;
             }
             let (a, b) = (points[i], points[j]);
-            let (mut best, mut best_k) = (f32::INFINITY, u32::MAX);
+            let area = |k: usize| 0.5 * (points[k] - a).cross(b - a).length();
+            let value = |k: usize| cost[i * n + k] + cost[k * n + j] + area(k);
+            // Start from the split that was best one vertex shorter: usually close to this
+            // one's best, it lets the loop skip most splits without their areas.
+            let (mut best, mut best_k) = match split[i * n + j - 1] {
+                k if (k as usize) > i && (k as usize) < j => (value(k as usize), k),
+                _ => (f32::INFINITY, u32::MAX),
+            };
             let left = &cost[i * n + i + 1..i * n + j];
             let right = &below[j * n + i + 1..j * n + j];
             for (k, (&l, &r)) in (i + 1..j).zip(left.iter().zip(right)) {
                 // Areas are never negative, so a split already dearer than the best cannot
-                // win and its triangle's area is not needed.
+                // win and its triangle's area is not needed. Ties go to the smaller k.
                 let c = l + r;
-                if c >= best {
+                let k = k as u32;
+                if c > best || (c == best && k >= best_k) {
                     continue;
                 }
-                let area = 0.5 * (points[k] - a).cross(b - a).length();
-                if c + area < best {
-                    best = c + area;
-                    best_k = k as u32;
+                let v = c + area(k as usize);
+                if v < best || (v == best && k < best_k) {
+                    best = v;
+                    best_k = k;
                 }
             }
             cost[i * n + j] = best;
