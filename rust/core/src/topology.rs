@@ -230,9 +230,21 @@ impl Topology {
     /// boundary vertex is shared by several loops, any unused boundary edge at the current
     /// vertex continues the walk, so every boundary edge lies on exactly one returned loop.
     pub fn boundary_loops(&self) -> Vec<Vec<u32>> {
+        self.boundary_loops_of(|_| true)
+    }
+
+    /// The boundary loops of the faces for which `alive` holds, as if the others were gone:
+    /// a step that removes faces round after round asks this instead of rebuilding the
+    /// topology every round.
+    pub fn boundary_loops_of(&self, alive: impl Fn(u32) -> bool) -> Vec<Vec<u32>> {
         let boundary: Vec<[u32; 2]> = (0..self.edges.len())
-            .filter(|&e| self.is_boundary_edge(e))
-            .map(|e| self.oriented_boundary_edge(e))
+            .filter_map(|e| {
+                let mut faces = self.edge_faces(e).iter().filter(|&&f| alive(f));
+                match (faces.next(), faces.next()) {
+                    (Some(&f), None) => Some(self.oriented_side(f as usize, e)),
+                    _ => None,
+                }
+            })
             .collect();
         let outgoing = Rows::from_pairs(
             self.vertex_count,
@@ -288,9 +300,8 @@ impl Topology {
         loops
     }
 
-    /// A boundary edge as its face traverses it.
-    fn oriented_boundary_edge(&self, edge: usize) -> [u32; 2] {
-        let face = self.edge_faces(edge)[0] as usize;
+    /// Edge `edge` as face `face` traverses it.
+    fn oriented_side(&self, face: usize, edge: usize) -> [u32; 2] {
         let side = self.face_edges[face]
             .iter()
             .position(|&e| e as usize == edge)

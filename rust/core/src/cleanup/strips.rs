@@ -15,7 +15,7 @@ use super::work::Work;
 use crate::topology::Topology;
 
 /// Rounds of cutting; each round cuts every strip whose stretch of loop no earlier cut of
-/// the round touched, then the topology is rebuilt.
+/// the round touched, then looks at the border again.
 const MAX_ROUNDS: usize = 16;
 
 /// A candidate neck: loop `loop_index`, from position `start` to `start + offset` along it.
@@ -27,20 +27,55 @@ struct Neck {
     ratio: f32,
 }
 
+/// The mesh as it stood at the start of a round: the step's topology, with the faces cut in
+/// earlier rounds left out. (Rebuilding the topology every round was most of the step's
+/// time on a large scan.)
+struct Remaining<'a> {
+    topology: &'a Topology,
+    alive: Vec<bool>,
+}
+
+impl Remaining<'_> {
+    fn vertex_faces(&self, v: u32) -> impl Iterator<Item = u32> + '_ {
+        self.topology
+            .vertex_faces(v as usize)
+            .iter()
+            .copied()
+            .filter(|&f| self.alive[f as usize])
+    }
+
+    fn edge_faces(&self, e: u32) -> impl Iterator<Item = u32> + '_ {
+        self.topology
+            .edge_faces(e as usize)
+            .iter()
+            .copied()
+            .filter(|&f| self.alive[f as usize])
+    }
+
+    fn boundary_loops(&self) -> Vec<Vec<u32>> {
+        self.topology.boundary_loops_of(|f| self.alive[f as usize])
+    }
+}
+
 /// Returns the number of strips cut and which triangles to keep.
 pub fn cut(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
+    let topology = work.topology();
     let mut alive = vec![true; work.triangles.len()];
+    let mut alive_count = alive.len();
     let mut strips = 0;
     for _ in 0..MAX_ROUNDS {
-        let (topology, index) = work.alive_topology(&alive);
-        let loops = searched_loops(work, &topology, options);
+        let remaining = Remaining {
+            topology,
+            alive: alive.clone(),
+        };
+        let loops = searched_loops(work, &remaining, options);
         let mut necks: Vec<Neck> = loops
             .iter()
             .enumerate()
             .flat_map(|(l, lp)| necks_of(work, l, lp, options))
             .collect();
         necks.sort_by(|a, b| b.ratio.total_cmp(&a.ratio));
-        let max_faces = (options.strip_max_fraction * index.len() as f32) as usize;
+        let max_faces = (options.strip_max_fraction * alive_count as f32) as usize;
         let mut touched: Vec<Vec<bool>> = loops.iter().map(|lp| vec![false; lp.len()]).collect();
         let mut cut_this_round = 0;
         for neck in necks {
@@ -50,14 +85,15 @@ pub fn cut(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
             if span.clone().any(|k| touched[neck.loop_index][k]) {
                 continue;
             }
-            let Some(faces) = part_beyond(work, &topology, lp, neck, max_faces) else {
+            let Some(faces) = part_beyond(work, &remaining, lp, neck, max_faces) else {
                 continue;
             };
             for k in span {
                 touched[neck.loop_index][k] = true;
             }
             for f in faces {
-                alive[index[f as usize] as usize] = false;
+                alive[f as usize] = false;
+                alive_count -= 1;
             }
             cut_this_round += 1;
         }
@@ -70,8 +106,8 @@ pub fn cut(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
 }
 
 /// The outer loop (longest border in space), or every loop when asked.
-fn searched_loops(work: &Work, topology: &Topology, options: &CleanupOptions) -> Vec<Vec<u32>> {
-    let mut loops = topology.boundary_loops();
+fn searched_loops(work: &Work, remaining: &Remaining, options: &CleanupOptions) -> Vec<Vec<u32>> {
+    let mut loops = remaining.boundary_loops();
     if !options.strips_on_all_loops && loops.len() > 1 {
         let outer = (0..loops.len())
             .max_by(|&a, &b| loop_length(work, &loops[a]).total_cmp(&loop_length(work, &loops[b])))
@@ -121,11 +157,11 @@ fn necks_of(work: &Work, loop_index: usize, lp: &[u32], options: &CleanupOptions
     necks
 }
 
-/// The faces (topology indices) cut off by the shortest path across the neck, when they
-/// are a strip: fewer than `max_faces`, separated from the rest by the path.
+/// The faces cut off by the shortest path across the neck, when they are a strip: fewer
+/// than `max_faces`, separated from the rest by the path.
 fn part_beyond(
     work: &Work,
-    topology: &Topology,
+    remaining: &Remaining,
     lp: &[u32],
     neck: Neck,
     max_faces: usize,
@@ -133,7 +169,7 @@ fn part_beyond(
     let n = lp.len();
     let from = lp[neck.start];
     let to = lp[(neck.start + neck.offset) % n];
-    let path = shortest_path(work, topology, from, to)?;
+    let path = shortest_path(work, remaining, from, to)?;
     let barrier: HashSet<[u32; 2]> = path.windows(2).map(|w| edge_key(w[0], w[1])).collect();
 
     // Start from the faces on the loop between the two neck vertices.
@@ -143,8 +179,8 @@ fn part_beyond(
     let mut seen: HashSet<u32> = HashSet::new();
     let mut stack: Vec<u32> = Vec::new();
     for &v in &lp_span(lp, neck) {
-        for &f in topology.vertex_faces(v as usize) {
-            let t = topology.triangles()[f as usize];
+        for f in remaining.vertex_faces(v) {
+            let t = work.triangles[f as usize];
             let on_span = (0..3).any(|s| {
                 let key = edge_key(t[s], t[(s + 1) % 3]);
                 span_edges.contains(&key) && !barrier.contains(&key)
@@ -159,12 +195,12 @@ fn part_beyond(
         if seen.len() > max_faces {
             return None;
         }
-        for e in topology.face_edges(f as usize) {
-            let [a, b] = topology.edges()[e as usize];
+        for e in remaining.topology.face_edges(f as usize) {
+            let [a, b] = remaining.topology.edges()[e as usize];
             if barrier.contains(&[a, b]) {
                 continue;
             }
-            for &g in topology.edge_faces(e as usize) {
+            for g in remaining.edge_faces(e) {
                 if seen.insert(g) {
                     stack.push(g);
                 }
@@ -193,7 +229,7 @@ fn edge_key(a: u32, b: u32) -> [u32; 2] {
 /// the border, though, whose only path runs around the notch, and plain Dijkstra explored
 /// the whole disc of that radius. It is bounded all the same, at the vertices a strip could
 /// hold.
-fn shortest_path(work: &Work, topology: &Topology, from: u32, to: u32) -> Option<Vec<u32>> {
+fn shortest_path(work: &Work, remaining: &Remaining, from: u32, to: u32) -> Option<Vec<u32>> {
     const MAX_SETTLED: usize = 200_000;
     let p = |v: u32| work.positions[v as usize];
     let mut distance: HashMap<u32, f32> = HashMap::from([(from, 0.0)]);
@@ -217,8 +253,8 @@ fn shortest_path(work: &Work, topology: &Topology, from: u32, to: u32) -> Option
         if settled > MAX_SETTLED {
             return None;
         }
-        for &f in topology.vertex_faces(v as usize) {
-            for w in topology.triangles()[f as usize] {
+        for f in remaining.vertex_faces(v) {
+            for w in work.triangles[f as usize] {
                 if w == v {
                     continue;
                 }
