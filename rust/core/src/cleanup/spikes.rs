@@ -13,6 +13,7 @@
 use std::collections::VecDeque;
 
 use glam::Vec3;
+use rayon::prelude::*;
 
 use super::CleanupOptions;
 use super::work::Work;
@@ -65,8 +66,9 @@ pub fn find(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
     let mut found = 0;
     for r in (0..rings as u32).rev() {
         let members: Vec<usize> = (0..ring.len()).filter(|&t| ring[t] == r).collect();
+        // A ring's triangles are judged against the rings inside it only, so side by side.
         let spikes: Vec<usize> = members
-            .into_iter()
+            .into_par_iter()
             .filter(|&t| {
                 let predicted = predicted_normal(work, &topology, &ring, &keep, t, cos_max);
                 predicted != Vec3::ZERO && work.unit_normal(t).dot(predicted) < cos_max
