@@ -52,8 +52,37 @@ impl<T: Copy + Default> Rows<T> {
     }
 }
 
+impl Rows<u32> {
+    /// Each row with its items renumbered by `renumber` and the ones it maps to `None` left
+    /// out; rows left empty are dropped when `drop_empty` (then `kept[i]` is the new index
+    /// of old row i, or `u32::MAX`).
+    fn renumbered(
+        &self,
+        renumber: impl Fn(u32) -> Option<u32>,
+        drop_empty: bool,
+    ) -> (Self, Vec<u32>) {
+        let mut offsets = Vec::with_capacity(self.offsets.len());
+        let mut items = Vec::with_capacity(self.items.len());
+        let mut kept = Vec::with_capacity(if drop_empty { self.len() } else { 0 });
+        offsets.push(0);
+        for i in 0..self.len() {
+            let before = items.len();
+            items.extend(self.row(i).iter().filter_map(|&item| renumber(item)));
+            if drop_empty {
+                if items.len() == before {
+                    kept.push(u32::MAX);
+                    continue;
+                }
+                kept.push(offsets.len() as u32 - 1);
+            }
+            offsets.push(items.len() as u32);
+        }
+        (Self { offsets, items }, kept)
+    }
+}
+
 /// Adjacency of a triangle mesh.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Topology {
     vertex_count: usize,
     triangles: Vec<[u32; 3]>,
@@ -81,6 +110,42 @@ impl Topology {
             edges,
             edge_faces,
             face_edges,
+            vertex_faces,
+        }
+    }
+
+    /// The topology of the faces for which `keep` holds, renumbered in order: what
+    /// `Topology::new` would build from them, derived in a few linear passes instead of a
+    /// sort. Cleanup steps remove faces one after the other and each needs the topology of
+    /// what is left.
+    pub fn retain_faces(&self, keep: &[bool]) -> Self {
+        let mut face_id = vec![u32::MAX; self.triangles.len()];
+        let mut next = 0;
+        for (id, &k) in face_id.iter_mut().zip(keep) {
+            if k {
+                *id = next;
+                next += 1;
+            }
+        }
+        let renumber_face = |f: u32| Some(face_id[f as usize]).filter(|&id| id != u32::MAX);
+        let (vertex_faces, _) = self.vertex_faces.renumbered(renumber_face, false);
+        let (edge_faces, edge_id) = self.edge_faces.renumbered(renumber_face, true);
+        let edges = self
+            .edges
+            .iter()
+            .zip(&edge_id)
+            .filter(|&(_, &id)| id != u32::MAX)
+            .map(|(&e, _)| e)
+            .collect();
+        let kept_faces = || (0..self.triangles.len()).filter(|&f| keep[f]);
+        Self {
+            vertex_count: self.vertex_count,
+            triangles: kept_faces().map(|f| self.triangles[f]).collect(),
+            edges,
+            edge_faces,
+            face_edges: kept_faces()
+                .map(|f| self.face_edges[f].map(|e| edge_id[e as usize]))
+                .collect(),
             vertex_faces,
         }
     }
@@ -503,6 +568,38 @@ mod tests {
         assert_eq!(topo.non_manifold_edges().len(), 1);
         let seconds = started.elapsed().as_secs_f64();
         assert!(seconds < 30.0, "took {seconds:.1} s");
+    }
+
+    #[test]
+    fn retained_faces_give_the_topology_built_from_them() {
+        // A 6x6 grid with fins on some edges and a bowtie, thinned by a pattern that
+        // leaves some edges and vertices without faces.
+        let mut triangles = Vec::new();
+        for y in 0..5u32 {
+            for x in 0..5u32 {
+                let v = y * 6 + x;
+                triangles.push([v, v + 1, v + 7]);
+                triangles.push([v, v + 7, v + 6]);
+            }
+        }
+        triangles.extend([[0, 1, 36], [7, 8, 37], [14, 38, 39]]);
+        let topology = Topology::new(40, &triangles);
+        for step in [2, 3, 7] {
+            let keep: Vec<bool> = (0..triangles.len()).map(|f| f % step != 1).collect();
+            let kept: Vec<[u32; 3]> = triangles
+                .iter()
+                .zip(&keep)
+                .filter(|&(_, &k)| k)
+                .map(|(&t, _)| t)
+                .collect();
+            assert_eq!(
+                topology.retain_faces(&keep),
+                Topology::new(40, &kept),
+                "every {step}th"
+            );
+        }
+        let none = vec![false; triangles.len()];
+        assert_eq!(topology.retain_faces(&none), Topology::new(40, &[]));
     }
 
     #[test]

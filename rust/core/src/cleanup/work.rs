@@ -63,11 +63,7 @@ impl Work {
         let index: Vec<u32> = (0..self.triangles.len() as u32)
             .filter(|&t| alive[t as usize])
             .collect();
-        let triangles: Vec<[u32; 3]> = index.iter().map(|&t| self.triangles[t as usize]).collect();
-        (
-            Cow::Owned(Topology::new(self.positions.len(), &triangles)),
-            index,
-        )
+        (Cow::Owned(self.topology().retain_faces(alive)), index)
     }
 
     /// Keeps the triangles whose flag is set, in order.
@@ -76,7 +72,11 @@ impl Work {
         if keep.iter().all(|&k| k) {
             return;
         }
-        self.topology = OnceLock::new();
+        // A topology already built follows the removal rather than being built again.
+        let topology = std::mem::take(&mut self.topology);
+        if let Some(topology) = topology.get() {
+            self.topology = OnceLock::from(topology.retain_faces(keep));
+        }
         fn retain<T: Copy>(items: &mut Vec<T>, keep: &[bool]) {
             let mut i = 0;
             items.retain(|_| {
