@@ -295,14 +295,20 @@ impl Topology {
     /// boundary vertex is shared by several loops, any unused boundary edge at the current
     /// vertex continues the walk, so every boundary edge lies on exactly one returned loop.
     pub fn boundary_loops(&self) -> Vec<Vec<u32>> {
-        self.boundary_loops_of(|_| true)
+        self.boundary_loops_among(0..self.edges.len() as u32, |_| true)
     }
 
-    /// The boundary loops of the faces for which `alive` holds, as if the others were gone:
-    /// a step that removes faces round after round asks this instead of rebuilding the
-    /// topology every round.
-    pub fn boundary_loops_of(&self, alive: impl Fn(u32) -> bool) -> Vec<Vec<u32>> {
-        let boundary: Vec<[u32; 2]> = (0..self.edges.len())
+    /// The boundary loops of the faces for which `alive` holds, as if the others were gone,
+    /// looking only at `edges` (ascending): a step that removes faces round after round asks
+    /// this, with the edges that were on the border or on a removed face, instead of
+    /// rebuilding the topology every round.
+    pub fn boundary_loops_among(
+        &self,
+        edges: impl Iterator<Item = u32>,
+        alive: impl Fn(u32) -> bool,
+    ) -> Vec<Vec<u32>> {
+        let boundary: Vec<[u32; 2]> = edges
+            .map(|e| e as usize)
             .filter_map(|e| {
                 let mut faces = self.edge_faces(e).iter().filter(|&&f| alive(f));
                 match (faces.next(), faces.next()) {

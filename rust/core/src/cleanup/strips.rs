@@ -33,6 +33,9 @@ struct Neck {
 struct Remaining<'a> {
     topology: &'a Topology,
     alive: Vec<bool>,
+    /// Edges that can be on the border: the step's first border and the sides of every
+    /// face cut since, ascending.
+    border_candidates: Vec<u32>,
 }
 
 impl Remaining<'_> {
@@ -53,7 +56,10 @@ impl Remaining<'_> {
     }
 
     fn boundary_loops(&self) -> Vec<Vec<u32>> {
-        self.topology.boundary_loops_of(|f| self.alive[f as usize])
+        self.topology
+            .boundary_loops_among(self.border_candidates.iter().copied(), |f| {
+                self.alive[f as usize]
+            })
     }
 }
 
@@ -62,11 +68,17 @@ pub fn cut(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
     let topology = work.topology();
     let mut alive = vec![true; work.triangles.len()];
     let mut alive_count = alive.len();
+    let mut border_candidates: Vec<u32> = (0..topology.edges().len() as u32)
+        .filter(|&e| topology.is_boundary_edge(e as usize))
+        .collect();
     let mut strips = 0;
     for _ in 0..MAX_ROUNDS {
+        border_candidates.sort_unstable();
+        border_candidates.dedup();
         let remaining = Remaining {
             topology,
             alive: alive.clone(),
+            border_candidates: std::mem::take(&mut border_candidates),
         };
         let loops = searched_loops(work, &remaining, options);
         let mut necks: Vec<Neck> = loops
@@ -94,9 +106,11 @@ pub fn cut(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
             for f in faces {
                 alive[f as usize] = false;
                 alive_count -= 1;
+                border_candidates.extend(topology.face_edges(f as usize));
             }
             cut_this_round += 1;
         }
+        border_candidates.extend(remaining.border_candidates);
         if cut_this_round == 0 {
             break;
         }
