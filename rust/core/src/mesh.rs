@@ -344,6 +344,12 @@ fn triangulate(positions: &[Vec3], polygons: &Polygons) -> (Vec<[u32; 3]>, Vec<u
     let mut owner = Vec::with_capacity(triangle_count);
     for p in 0..polygons.len() {
         let first = polygons.loop_start[p];
+        // Scans are mostly triangles already: no allocation for them.
+        if polygons.loop_total[p] == 3 {
+            corners.push([first, first + 1, first + 2]);
+            owner.push(p as u32);
+            continue;
+        }
         let points: Vec<Vec3> = polygons
             .vertices(p)
             .iter()
@@ -354,7 +360,9 @@ fn triangulate(positions: &[Vec3], polygons: &Polygons) -> (Vec<[u32; 3]>, Vec<u
             owner.push(p as u32);
         }
     }
-    split_twin_quads_the_other_way(polygons, &mut corners, &owner);
+    if polygons.loop_total.contains(&4) {
+        split_twin_quads_the_other_way(polygons, &mut corners, &owner);
+    }
     (corners, owner)
 }
 
