@@ -8,13 +8,20 @@ use rayon::prelude::*;
 
 /// Compressed rows: row `i` is `items[offsets[i] .. offsets[i + 1]]`.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct Rows {
+pub struct Rows<T = u32> {
     offsets: Vec<u32>,
-    items: Vec<u32>,
+    items: Vec<T>,
 }
 
-impl Rows {
-    pub fn row(&self, i: usize) -> &[u32] {
+impl Rows<u32> {
+    /// Groups `(row, item)` pairs into rows by counting sort; items keep their input order.
+    fn from_pairs(row_count: usize, pairs: impl Iterator<Item = (u32, u32)> + Clone) -> Self {
+        Self::from_pairs_with(row_count, pairs)
+    }
+}
+
+impl<T: Copy + Default> Rows<T> {
+    pub fn row(&self, i: usize) -> &[T] {
         &self.items[self.offsets[i] as usize..self.offsets[i + 1] as usize]
     }
 
@@ -27,7 +34,7 @@ impl Rows {
     }
 
     /// Groups `(row, item)` pairs into rows by counting sort; items keep their input order.
-    fn from_pairs(row_count: usize, pairs: impl Iterator<Item = (u32, u32)> + Clone) -> Self {
+    fn from_pairs_with(row_count: usize, pairs: impl Iterator<Item = (u32, T)> + Clone) -> Self {
         let mut offsets = vec![0u32; row_count + 1];
         for (row, _) in pairs.clone() {
             offsets[row as usize + 1] += 1;
@@ -36,7 +43,7 @@ impl Rows {
             offsets[i + 1] += offsets[i];
         }
         let mut cursor = offsets.clone();
-        let mut items = vec![0u32; offsets[row_count] as usize];
+        let mut items = vec![T::default(); offsets[row_count] as usize];
         for (row, item) in pairs {
             items[cursor[row as usize] as usize] = item;
             cursor[row as usize] += 1;
@@ -45,8 +52,37 @@ impl Rows {
     }
 }
 
+impl Rows<u32> {
+    /// Each row with its items renumbered by `renumber` and the ones it maps to `None` left
+    /// out; rows left empty are dropped when `drop_empty` (then `kept[i]` is the new index
+    /// of old row i, or `u32::MAX`).
+    fn renumbered(
+        &self,
+        renumber: impl Fn(u32) -> Option<u32>,
+        drop_empty: bool,
+    ) -> (Self, Vec<u32>) {
+        let mut offsets = Vec::with_capacity(self.offsets.len());
+        let mut items = Vec::with_capacity(self.items.len());
+        let mut kept = Vec::with_capacity(if drop_empty { self.len() } else { 0 });
+        offsets.push(0);
+        for i in 0..self.len() {
+            let before = items.len();
+            items.extend(self.row(i).iter().filter_map(|&item| renumber(item)));
+            if drop_empty {
+                if items.len() == before {
+                    kept.push(u32::MAX);
+                    continue;
+                }
+                kept.push(offsets.len() as u32 - 1);
+            }
+            offsets.push(items.len() as u32);
+        }
+        (Self { offsets, items }, kept)
+    }
+}
+
 /// Adjacency of a triangle mesh.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Topology {
     vertex_count: usize,
     triangles: Vec<[u32; 3]>,
@@ -60,7 +96,7 @@ pub struct Topology {
 
 impl Topology {
     pub fn new(vertex_count: usize, triangles: &[[u32; 3]]) -> Self {
-        let (edges, edge_faces, face_edges) = build_edges(triangles);
+        let (edges, edge_faces, face_edges) = build_edges(vertex_count, triangles);
         let vertex_faces = Rows::from_pairs(
             vertex_count,
             triangles
@@ -74,6 +110,42 @@ impl Topology {
             edges,
             edge_faces,
             face_edges,
+            vertex_faces,
+        }
+    }
+
+    /// The topology of the faces for which `keep` holds, renumbered in order: what
+    /// `Topology::new` would build from them, derived in a few linear passes instead of a
+    /// sort. Cleanup steps remove faces one after the other and each needs the topology of
+    /// what is left.
+    pub fn retain_faces(&self, keep: &[bool]) -> Self {
+        let mut face_id = vec![u32::MAX; self.triangles.len()];
+        let mut next = 0;
+        for (id, &k) in face_id.iter_mut().zip(keep) {
+            if k {
+                *id = next;
+                next += 1;
+            }
+        }
+        let renumber_face = |f: u32| Some(face_id[f as usize]).filter(|&id| id != u32::MAX);
+        let (vertex_faces, _) = self.vertex_faces.renumbered(renumber_face, false);
+        let (edge_faces, edge_id) = self.edge_faces.renumbered(renumber_face, true);
+        let edges = self
+            .edges
+            .iter()
+            .zip(&edge_id)
+            .filter(|&(_, &id)| id != u32::MAX)
+            .map(|(&e, _)| e)
+            .collect();
+        let kept_faces = || (0..self.triangles.len()).filter(|&f| keep[f]);
+        Self {
+            vertex_count: self.vertex_count,
+            triangles: kept_faces().map(|f| self.triangles[f]).collect(),
+            edges,
+            edge_faces,
+            face_edges: kept_faces()
+                .map(|f| self.face_edges[f].map(|e| edge_id[e as usize]))
+                .collect(),
             vertex_faces,
         }
     }
@@ -141,6 +213,9 @@ impl Topology {
         if faces.len() < 2 {
             return faces.len();
         }
+        if self.is_one_manifold_fan(v, faces) {
+            return 1;
+        }
         let mut edges: Vec<u32> = faces
             .iter()
             .flat_map(|&f| self.edges_at_vertex(f as usize, v))
@@ -158,6 +233,37 @@ impl Topology {
             }
         }
         fans.count()
+    }
+
+    /// Whether walking around `v` from its first face, across edges with two faces each,
+    /// reaches all of its faces: the case of almost every vertex, answered without the
+    /// allocations of the general count. False where the walk meets an edge with more
+    /// than two faces or leaves faces out, which the general count then sorts out.
+    fn is_one_manifold_fan(&self, v: u32, faces: &[u32]) -> bool {
+        let start = faces[0];
+        let mut reached = 1;
+        for first_edge in self.edges_at_vertex(start as usize, v) {
+            let (mut face, mut edge) = (start, first_edge);
+            loop {
+                let around = self.edge_faces(edge as usize);
+                match around {
+                    [_] => break,
+                    &[a, b] => face = if a == face { b } else { a },
+                    _ => return false,
+                }
+                if face == start {
+                    // Closed: the walk went all the way round.
+                    return reached == faces.len();
+                }
+                reached += 1;
+                if reached > faces.len() {
+                    return false;
+                }
+                let [e1, e2] = self.edges_at_vertex(face as usize, v);
+                edge = if e1 == edge { e2 } else { e1 };
+            }
+        }
+        reached == faces.len()
     }
 
     /// The two edges of triangle `face` that meet at vertex `v`.
@@ -189,9 +295,27 @@ impl Topology {
     /// boundary vertex is shared by several loops, any unused boundary edge at the current
     /// vertex continues the walk, so every boundary edge lies on exactly one returned loop.
     pub fn boundary_loops(&self) -> Vec<Vec<u32>> {
-        let boundary: Vec<[u32; 2]> = (0..self.edges.len())
-            .filter(|&e| self.is_boundary_edge(e))
-            .map(|e| self.oriented_boundary_edge(e))
+        self.boundary_loops_among(0..self.edges.len() as u32, |_| true)
+    }
+
+    /// The boundary loops of the faces for which `alive` holds, as if the others were gone,
+    /// looking only at `edges` (ascending): a step that removes faces round after round asks
+    /// this, with the edges that were on the border or on a removed face, instead of
+    /// rebuilding the topology every round.
+    pub fn boundary_loops_among(
+        &self,
+        edges: impl Iterator<Item = u32>,
+        alive: impl Fn(u32) -> bool,
+    ) -> Vec<Vec<u32>> {
+        let boundary: Vec<[u32; 2]> = edges
+            .map(|e| e as usize)
+            .filter_map(|e| {
+                let mut faces = self.edge_faces(e).iter().filter(|&&f| alive(f));
+                match (faces.next(), faces.next()) {
+                    (Some(&f), None) => Some(self.oriented_side(f as usize, e)),
+                    _ => None,
+                }
+            })
             .collect();
         let outgoing = Rows::from_pairs(
             self.vertex_count,
@@ -247,9 +371,8 @@ impl Topology {
         loops
     }
 
-    /// A boundary edge as its face traverses it.
-    fn oriented_boundary_edge(&self, edge: usize) -> [u32; 2] {
-        let face = self.edge_faces(edge)[0] as usize;
+    /// Edge `edge` as face `face` traverses it.
+    fn oriented_side(&self, face: usize, edge: usize) -> [u32; 2] {
         let side = self.face_edges[face]
             .iter()
             .position(|&e| e as usize == edge)
@@ -259,34 +382,41 @@ impl Topology {
     }
 }
 
-/// Sorts the 3F triangle sides by their undirected edge; runs of equal keys are the edges,
-/// and the faces of each run, in order, are that edge's faces.
-fn build_edges(triangles: &[[u32; 3]]) -> (Vec<[u32; 2]>, Rows, Vec<[u32; 3]>) {
-    let mut sides: Vec<(u64, u32)> = triangles
-        .par_iter()
-        .enumerate()
-        .flat_map_iter(|(f, t)| {
-            (0..3).map(move |k| {
-                let (a, b) = (t[k], t[(k + 1) % 3]);
-                let key = ((a.min(b) as u64) << 32) | a.max(b) as u64;
-                (key, (f * 3 + k) as u32)
-            })
+/// Groups the 3F triangle sides by their undirected edge (smaller vertex, larger vertex):
+/// a counting sort by the smaller vertex, then a sort of each vertex's few sides by the
+/// larger one. Runs of equal keys are the edges, in ascending order, and each run's faces
+/// come in side order. Two linear passes over the sides instead of a comparison sort of all
+/// of them: this is rebuilt after every cleanup step, so it is on the cleanup's hot path.
+fn build_edges(
+    vertex_count: usize,
+    triangles: &[[u32; 3]],
+) -> (Vec<[u32; 2]>, Rows, Vec<[u32; 3]>) {
+    let sides = triangles.iter().enumerate().flat_map(|(f, t)| {
+        (0..3).map(move |k| {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            (a.min(b), (a.max(b), (f * 3 + k) as u32))
         })
-        .collect();
-    sides.par_sort_unstable();
-
-    let mut edges = Vec::with_capacity(sides.len() / 2 + 1);
-    let mut offsets = Vec::with_capacity(sides.len() / 2 + 2);
-    let mut items = Vec::with_capacity(sides.len());
+    });
+    let by_low = Rows::from_pairs_with(vertex_count, sides);
+    let mut edges = Vec::with_capacity(by_low.items.len() / 2 + 1);
+    let mut offsets = Vec::with_capacity(by_low.items.len() / 2 + 2);
+    let mut items = Vec::with_capacity(by_low.items.len());
     let mut face_edges = vec![[0u32; 3]; triangles.len()];
-    for (i, &(key, side)) in sides.iter().enumerate() {
-        if i == 0 || sides[i - 1].0 != key {
-            offsets.push(items.len() as u32);
-            edges.push([(key >> 32) as u32, key as u32]);
+    let mut row: Vec<(u32, u32)> = Vec::new();
+    for low in 0..vertex_count {
+        row.clear();
+        row.extend_from_slice(by_low.row(low));
+        // Sides arrive in side order, so a stable sort by the larger vertex keeps it.
+        row.sort_by_key(|&(high, _)| high);
+        for (i, &(high, side)) in row.iter().enumerate() {
+            if i == 0 || row[i - 1].0 != high {
+                offsets.push(items.len() as u32);
+                edges.push([low as u32, high]);
+            }
+            let edge = edges.len() as u32 - 1;
+            items.push(side / 3);
+            face_edges[side as usize / 3][side as usize % 3] = edge;
         }
-        let edge = edges.len() as u32 - 1;
-        items.push(side / 3);
-        face_edges[side as usize / 3][side as usize % 3] = edge;
     }
     offsets.push(items.len() as u32);
     (edges, Rows { offsets, items }, face_edges)
@@ -444,6 +574,38 @@ mod tests {
         assert_eq!(topo.non_manifold_edges().len(), 1);
         let seconds = started.elapsed().as_secs_f64();
         assert!(seconds < 30.0, "took {seconds:.1} s");
+    }
+
+    #[test]
+    fn retained_faces_give_the_topology_built_from_them() {
+        // A 6x6 grid with fins on some edges and a bowtie, thinned by a pattern that
+        // leaves some edges and vertices without faces.
+        let mut triangles = Vec::new();
+        for y in 0..5u32 {
+            for x in 0..5u32 {
+                let v = y * 6 + x;
+                triangles.push([v, v + 1, v + 7]);
+                triangles.push([v, v + 7, v + 6]);
+            }
+        }
+        triangles.extend([[0, 1, 36], [7, 8, 37], [14, 38, 39]]);
+        let topology = Topology::new(40, &triangles);
+        for step in [2, 3, 7] {
+            let keep: Vec<bool> = (0..triangles.len()).map(|f| f % step != 1).collect();
+            let kept: Vec<[u32; 3]> = triangles
+                .iter()
+                .zip(&keep)
+                .filter(|&(_, &k)| k)
+                .map(|(&t, _)| t)
+                .collect();
+            assert_eq!(
+                topology.retain_faces(&keep),
+                Topology::new(40, &kept),
+                "every {step}th"
+            );
+        }
+        let none = vec![false; triangles.len()];
+        assert_eq!(topology.retain_faces(&none), Topology::new(40, &[]));
     }
 
     #[test]
