@@ -71,8 +71,13 @@ pub fn cut(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
     let mut border_candidates: Vec<u32> = (0..topology.edges().len() as u32)
         .filter(|&e| topology.is_boundary_edge(e as usize))
         .collect();
+    // A neck that could not be cut is asked again every round while others are cut. Its
+    // answer depends only on the faces around the vertices its search read, so it is kept
+    // until a face at one of them is cut.
+    let mut failed: HashMap<(u32, u32, usize), Failure> = HashMap::new();
+    let mut last_cut_at = vec![None::<usize>; work.positions.len()];
     let mut strips = 0;
-    for _ in 0..MAX_ROUNDS {
+    for round in 0..MAX_ROUNDS {
         border_candidates.sort_unstable();
         border_candidates.dedup();
         let remaining = Remaining {
@@ -97,13 +102,31 @@ pub fn cut(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
             if span.clone().any(|k| touched[neck.loop_index][k]) {
                 continue;
             }
-            let Some(faces) = part_beyond(work, &remaining, lp, neck, max_faces) else {
+            let key = (
+                lp[neck.start],
+                lp[(neck.start + neck.offset) % n],
+                neck.offset,
+            );
+            if failed
+                .get(&key)
+                .is_some_and(|failure| failure.still_holds(&last_cut_at))
+            {
                 continue;
+            }
+            let faces = match part_beyond(work, &remaining, lp, neck, max_faces) {
+                Ok(faces) => faces,
+                Err(read) => {
+                    failed.insert(key, Failure { round, read });
+                    continue;
+                }
             };
             for k in span {
                 touched[neck.loop_index][k] = true;
             }
             for f in faces {
+                for v in work.triangles[f as usize] {
+                    last_cut_at[v as usize] = Some(round);
+                }
                 alive[f as usize] = false;
                 alive_count -= 1;
                 border_candidates.extend(topology.face_edges(f as usize));
@@ -117,6 +140,22 @@ pub fn cut(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
         strips += cut_this_round;
     }
     (strips, alive)
+}
+
+/// A neck found not to be a strip in round `round`, having read the faces around `read`.
+struct Failure {
+    round: usize,
+    read: Vec<u32>,
+}
+
+impl Failure {
+    /// Whether the answer still holds: no face around a vertex it read was cut in its round
+    /// (it saw the mesh as the round started) or since.
+    fn still_holds(&self, last_cut_at: &[Option<usize>]) -> bool {
+        self.read
+            .iter()
+            .all(|&v| last_cut_at[v as usize].is_none_or(|r| r < self.round))
+    }
 }
 
 /// The outer loop (longest border in space), or every loop when asked.
@@ -172,18 +211,22 @@ fn necks_of(work: &Work, loop_index: usize, lp: &[u32], options: &CleanupOptions
 }
 
 /// The faces cut off by the shortest path across the neck, when they are a strip: fewer
-/// than `max_faces`, separated from the rest by the path.
+/// than `max_faces`, separated from the rest by the path. Otherwise the vertices whose faces
+/// the search read: the answer stays the same until one of those faces is cut.
 fn part_beyond(
     work: &Work,
     remaining: &Remaining,
     lp: &[u32],
     neck: Neck,
     max_faces: usize,
-) -> Option<Vec<u32>> {
+) -> Result<Vec<u32>, Vec<u32>> {
     let n = lp.len();
     let from = lp[neck.start];
     let to = lp[(neck.start + neck.offset) % n];
-    let path = shortest_path(work, remaining, from, to)?;
+    let (path, mut read) = shortest_path(work, remaining, from, to);
+    let Some(path) = path else {
+        return Err(read);
+    };
     let barrier: HashSet<[u32; 2]> = path.windows(2).map(|w| edge_key(w[0], w[1])).collect();
 
     // Start from the faces on the loop between the two neck vertices.
@@ -192,7 +235,9 @@ fn part_beyond(
         .collect();
     let mut seen: HashSet<u32> = HashSet::new();
     let mut stack: Vec<u32> = Vec::new();
-    for &v in &lp_span(lp, neck) {
+    let span = lp_span(lp, neck);
+    read.extend(&span);
+    for &v in &span {
         for f in remaining.vertex_faces(v) {
             let t = work.triangles[f as usize];
             let on_span = (0..3).any(|s| {
@@ -207,7 +252,8 @@ fn part_beyond(
     // Flood over edges that are not on the path.
     while let Some(f) = stack.pop() {
         if seen.len() > max_faces {
-            return None;
+            read.extend(seen.iter().flat_map(|&f| work.triangles[f as usize]));
+            return Err(read);
         }
         for e in remaining.topology.face_edges(f as usize) {
             let [a, b] = remaining.topology.edges()[e as usize];
@@ -222,9 +268,10 @@ fn part_beyond(
         }
     }
     if seen.is_empty() || seen.len() > max_faces {
-        return None;
+        read.extend(seen.iter().flat_map(|&f| work.triangles[f as usize]));
+        return Err(read);
     }
-    Some(seen.into_iter().collect())
+    Ok(seen.into_iter().collect())
 }
 
 fn lp_span(lp: &[u32], neck: Neck) -> Vec<u32> {
@@ -243,14 +290,20 @@ fn edge_key(a: u32, b: u32) -> [u32; 2] {
 /// the border, though, whose only path runs around the notch, and plain Dijkstra explored
 /// the whole disc of that radius. It is bounded all the same, at the vertices a strip could
 /// hold.
-fn shortest_path(work: &Work, remaining: &Remaining, from: u32, to: u32) -> Option<Vec<u32>> {
+/// Also returns the vertices it settled, whose faces it read.
+fn shortest_path(
+    work: &Work,
+    remaining: &Remaining,
+    from: u32,
+    to: u32,
+) -> (Option<Vec<u32>>, Vec<u32>) {
     const MAX_SETTLED: usize = 200_000;
     let p = |v: u32| work.positions[v as usize];
     let mut distance: HashMap<u32, f32> = HashMap::from([(from, 0.0)]);
     let mut previous: HashMap<u32, u32> = HashMap::new();
     let estimate = |v: u32| p(v).distance(p(to));
     let mut heap = BinaryHeap::from([(Reverse(Ordered(estimate(from))), from)]);
-    let mut settled = 0;
+    let mut settled = Vec::new();
     while let Some((Reverse(Ordered(priority)), v)) = heap.pop() {
         let d = distance[&v];
         if v == to {
@@ -258,15 +311,15 @@ fn shortest_path(work: &Work, remaining: &Remaining, from: u32, to: u32) -> Opti
             while let Some(&u) = previous.get(path.last().expect("non-empty")) {
                 path.push(u);
             }
-            return Some(path);
+            return (Some(path), settled);
         }
         if priority > d + estimate(v) {
             continue; // a stale entry: v was reached more cheaply since
         }
-        settled += 1;
-        if settled > MAX_SETTLED {
-            return None;
+        if settled.len() == MAX_SETTLED {
+            return (None, settled);
         }
+        settled.push(v);
         for f in remaining.vertex_faces(v) {
             for w in work.triangles[f as usize] {
                 if w == v {
@@ -281,7 +334,7 @@ fn shortest_path(work: &Work, remaining: &Remaining, from: u32, to: u32) -> Opti
             }
         }
     }
-    None
+    (None, settled)
 }
 
 /// A total order on distances for the heap (they are never NaN: positions are finite).
