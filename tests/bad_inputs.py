@@ -314,11 +314,11 @@ def scaled(arrays: Arrays, factor: float) -> Arrays:
 
 
 # "The same markers" allows for fidmark's own noise: scaling by 1000 rounds every coordinate
-# anew (by 1024 it would not, and the markers come out identical), and one such rounding moves
-# a few fiducials on flat ground (nasion, mouth corners) by up to 6 mm on the 17 cm ICT face,
-# with the markers that hang on them. Offsets are fractions of the face's size.
-SAME_MARKERS_MEDIAN = 0.005
-SAME_MARKERS_MAX = 0.05
+# anew (by 1024 it would not, and the markers come out identical), which turns the alignment
+# by a few tenths of a degree; the markers follow by a fraction of a millimetre on the 17 cm
+# ICT face. Offsets are fractions of the face's size.
+SAME_MARKERS_MEDIAN = 0.001
+SAME_MARKERS_MAX = 0.005
 
 
 def assert_same_markers_scaled(small: np.ndarray, big: np.ndarray, factor: float) -> None:

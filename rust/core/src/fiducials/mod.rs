@@ -14,10 +14,18 @@
 //! - corners and junctions (eye corners, mouth corners, subnasale) as the most concave point
 //!   (lowest mean curvature, smoothed over the 1-ring against scanner noise).
 //!
+//! Except for the nose tip, "the most ..." is not one vertex but a soft extreme ([`soft`]):
+//! the area-weighted mean of the candidates, each weighing exponentially more the better it
+//! scores, with the sphere's and the midline band's edges faded rather than cut. A hard pick
+//! jumped between vertices millimetres apart that scored nearly alike: re-rounding the ICT
+//! head (x1000, or 1e-7 relative noise) moved the nasion 6 mm and a mouth corner 3.8 mm, and
+//! the next round's spheres, placed by those, moved the rest.
+//!
 //! A fiducial whose sphere holds too little of the scan (a hole, a cut-off chin) is reported
 //! as not found, with zero confidence, and later stages leave it out.
 
 mod peak;
+mod soft;
 
 use glam::{DQuat, Vec3};
 
@@ -25,6 +33,8 @@ use crate::align::Similarity;
 use crate::curvature::Curvature;
 use crate::surface::Surface;
 use crate::template::Template;
+
+use self::soft::Weighted;
 
 /// Template-space directions: the face looks toward -Y, Z is up, +X is the actor's left.
 const FORWARD: Vec3 = Vec3::NEG_Y;
@@ -127,11 +137,40 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
 /// See [`Rule::Concave`].
 const CONCAVE_SHARE: f32 = 0.1;
 
+/// How much farther along its direction (template metres) a candidate must lie to weigh e
+/// times more: the softness of "the most anterior / posterior / lateral point" (see
+/// [`soft`]). Half a millimetre: a few times the scanner's noise, much less than a feature.
+const HEIGHT_SOFTNESS: f32 = 0.0005;
+
+/// The softness of "convex" (mean curvature, 1 / template metres): a plane is half convex.
+const CONVEX_SOFTNESS: f32 = 5.0;
+
+/// The softness of "most concave", as a share of the sphere's own spread of concavity (its
+/// median less its [`CONCAVE_SHARE`] quantile): curvature's scale depends on the scan's
+/// resolution and noise, its spread scales with it.
+const CONCAVITY_SOFTNESS: f32 = 0.05;
+
+/// The softness of "among the most concave" (as a share of the same spread) when the rule
+/// then goes toward a side: the few vertices of that share on a coarse scan must not be in or
+/// out of it by a rounding.
+const CONCAVE_SHARE_SOFTNESS: f32 = 0.15;
+
+/// The softness (template metres) of "farthest toward a side" among the most concave points,
+/// looser than [`HEIGHT_SOFTNESS`]: a vertex at the edge of the concave share, in or out by
+/// a rounding, must not carry the point with it when it lies a few millimetres farther out.
+const SIDE_SOFTNESS: f32 = 0.002;
+
+/// The outer share of a search sphere's radius (and of the midline band's half-width) over
+/// which candidates fade out rather than drop out.
+const EDGE_FADE: f32 = 0.25;
+
 /// Half-width of the midline band (metres) for the midline rules.
 const MIDLINE_BAND: f32 = 0.004;
 
-/// A sphere holding fewer scan vertices than this does not define a point.
-const MIN_VERTICES: usize = 4;
+/// A sphere holding fewer scan vertices than this does not define a point. Three span a
+/// triangle, enough for a weighted mean (no vertex has to stand out from its neighbours); on
+/// a coarse scan the glabella's midline band holds no more.
+const MIN_VERTICES: usize = 3;
 
 /// Below this fraction of the vertices a fully covered sphere would hold, the point is not
 /// found (the sphere is mostly hole).
@@ -287,76 +326,85 @@ impl Search<'_> {
                 | Rule::Deepest
                 | Rule::Concave { midline: true, .. }
         );
-        let (candidates, pick) = match rule {
+        let candidates = self.vertices(midline);
+        let weighted: Vec<Weighted> = match rule {
             Rule::NoseTip => unreachable!("the nose tip has its own search"),
-            Rule::Prominent { direction, midline } => {
-                let candidates = self.vertices(midline);
-                let convex: Vec<u32> = candidates
-                    .iter()
-                    .copied()
-                    .filter(|&v| self.scan.curvature[v as usize].mean() > 0.0)
-                    .collect();
+            Rule::Prominent { direction, .. } => {
                 let direction = self.frame.direction(direction);
-                let pick = most_along(self.scan, &convex, direction)
-                    .or_else(|| most_along(self.scan, &candidates, direction));
-                (candidates, pick)
+                self.weigh(&candidates, midline, |v| {
+                    // Convex first: a fold in front of the feature does not count.
+                    let convex = self.scan.curvature[v as usize].mean() / CONVEX_SOFTNESS;
+                    self.height(v, direction) + soft::ln_sigmoid(convex)
+                })
             }
             Rule::Deepest => {
-                let candidates = self.vertices(true);
-                let pick = most_along(self.scan, &candidates, -self.frame.direction(FORWARD));
-                (candidates, pick)
+                let back = -self.frame.direction(FORWARD);
+                self.weigh(&candidates, midline, |v| self.height(v, back))
             }
-            Rule::Concave { midline, toward } => {
-                let candidates = self.vertices(midline);
-                let mut by_concavity = candidates.clone();
-                by_concavity
-                    .sort_by(|&a, &b| concavity[a as usize].total_cmp(&concavity[b as usize]));
-                let pick = match toward {
-                    None => by_concavity.first().copied(),
-                    Some(side) => {
-                        let keep =
-                            ((by_concavity.len() as f32 * CONCAVE_SHARE).ceil() as usize).max(1);
-                        most_along(
-                            self.scan,
-                            &by_concavity[..keep.min(by_concavity.len())],
-                            self.frame.direction(side),
-                        )
-                    }
-                };
-                (candidates, pick)
+            Rule::Concave { toward: None, .. } => {
+                let (share, spread) = concavity_scale(&candidates, concavity);
+                let softness = CONCAVITY_SOFTNESS * spread;
+                self.weigh(&candidates, midline, |v| {
+                    (share - concavity[v as usize]) / softness
+                })
+            }
+            Rule::Concave {
+                toward: Some(side), ..
+            } => {
+                let (share, spread) = concavity_scale(&candidates, concavity);
+                let softness = CONCAVE_SHARE_SOFTNESS * spread;
+                let side = self.frame.direction(side);
+                self.weigh(&candidates, midline, |v| {
+                    let among = (share - concavity[v as usize]) / softness;
+                    let out = (self.position(v) - self.centre).dot(side);
+                    soft::ln_sigmoid(among) + out / self.frame.radius(SIDE_SOFTNESS)
+                })
             }
         };
-        match pick {
-            Some(vertex)
+        match soft::soft_extreme(self.scan, &weighted) {
+            Some((vertex, position))
                 if candidates.len() >= MIN_VERTICES
                     && self.scan.coverage(candidates.len(), self.area(midline)) >= MIN_COVERAGE =>
             {
-                let position = match rule {
-                    Rule::Prominent { direction, .. } => {
-                        let direction = self.frame.direction(direction);
-                        peak::refine(self.scan, vertex, |w| self.position(w).dot(direction))
-                    }
-                    Rule::Deepest => {
-                        let back = -self.frame.direction(FORWARD);
-                        peak::refine(self.scan, vertex, |w| self.position(w).dot(back))
-                    }
-                    // Smoothed curvature is too flat at a corner to fit a peak to (on 5 mm
-                    // scans the fitted peak wandered 3 to 5 mm off the eye corners), and the
-                    // extreme of a selection is not the peak of a smooth score.
-                    Rule::Concave { .. } | Rule::NoseTip => self.position(vertex),
-                };
                 self.report(name, vertex, position, candidates.len(), midline)
             }
             _ => not_found(name, self.centre),
         }
     }
 
-    /// Confidence falls with the distance from the sphere's centre (a point at the edge of
-    /// its sphere may belong to a neighbour's feature) and with sparse coverage.
+    /// How far along `direction` a vertex lies, in units of [`HEIGHT_SOFTNESS`].
+    fn height(&self, vertex: u32, direction: Vec3) -> f32 {
+        (self.position(vertex) - self.centre).dot(direction) / self.frame.radius(HEIGHT_SOFTNESS)
+    }
+
+    /// The candidates with their log-weights: the rule's `score` and the smooth edges of the
+    /// sphere (and of the midline band).
+    fn weigh(
+        &self,
+        candidates: &[u32],
+        midline: bool,
+        score: impl Fn(u32) -> f32,
+    ) -> Vec<Weighted> {
+        let band = self.frame.radius(MIDLINE_BAND);
+        candidates
+            .iter()
+            .map(|&v| {
+                let p = self.position(v);
+                let mut edges = soft::ln_taper(p.distance(self.centre), self.radius, EDGE_FADE);
+                if midline {
+                    edges += soft::ln_taper(self.frame.off_midline(p), band, EDGE_FADE);
+                }
+                (v, score(v) + edges)
+            })
+            .collect()
+    }
+
     fn position(&self, vertex: u32) -> Vec3 {
         self.scan.surface.positions()[vertex as usize]
     }
 
+    /// Confidence falls with the distance from the sphere's centre (a point at the edge of
+    /// its sphere may belong to a neighbour's feature) and with sparse coverage.
     fn report(
         &self,
         name: &str,
@@ -431,6 +479,19 @@ fn most_along(scan: &AlignedScan, vertices: &[u32], direction: Vec3) -> Option<u
         let (pa, pb) = (positions[a as usize], positions[b as usize]);
         pa.dot(direction).total_cmp(&pb.dot(direction))
     })
+}
+
+/// The concavity at the [`CONCAVE_SHARE`] quantile of `candidates`, and its spread (the
+/// median less that), kept above zero.
+fn concavity_scale(candidates: &[u32], concavity: &[f32]) -> (f32, f32) {
+    let mut values: Vec<f32> = candidates.iter().map(|&v| concavity[v as usize]).collect();
+    if values.is_empty() {
+        return (0.0, 1.0);
+    }
+    values.sort_by(f32::total_cmp);
+    let at = |q: f32| values[((values.len() - 1) as f32 * q).round() as usize];
+    let share = at(CONCAVE_SHARE);
+    (share, (at(0.5) - share).max(f32::EPSILON))
 }
 
 /// Mean curvature averaged over each vertex and its neighbours: a scanner's noise of a tenth

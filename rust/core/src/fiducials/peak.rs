@@ -1,6 +1,7 @@
-//! Sub-vertex refinement of a fiducial: the point between vertices where its score peaks.
+//! Sub-vertex refinement of the nose tip: the point between vertices where its score peaks
+//! (the other fiducials are soft extremes, between vertices already).
 //!
-//! A rule picks the best vertex, so on a scan with 5 mm between vertices a fiducial can be
+//! A rule that picks the best vertex so on a scan with 5 mm between vertices a fiducial can be
 //! 2.5 mm from where the surface says it is. Around the picked vertex the score (how far along
 //! a direction, or how concave) is fitted over the 2-ring by a quadratic in the tangent plane,
 //! s(x, y) = a + b x + c y + d x^2 + e x y + f y^2, and the fit's maximum is taken when it is a
