@@ -7,15 +7,18 @@
 //! 2. Global search ([`search`]): the seed's icosphere scheme. Every icosphere direction, with
 //!    a few roll angles about it, seeds a rotation; two Trimmed ICP iterations from each (in
 //!    parallel) drop the worse three quarters, a few more rank the rest, and the distinct
-//!    survivors are refined around. The best few distinct candidates are converged; if the
-//!    winner's residual, coverage or distinctness is not good enough to trust, the search goes
-//!    one icosphere level finer.
+//!    survivors are refined around. The best few distinct candidates are converged, with the
+//!    best one's half-turn about the face's depth axis (a cut face is nearly symmetric under
+//!    it); if the winner's residual, coverage or distinctness is not good enough to trust, the
+//!    search goes one icosphere level finer.
 //! 3. Trimmed ICP ([`tricp`], Chetverikov et al. 2002) from the winner to convergence, with
 //!    Besl and McKay's extrapolation of steps that keep pointing the same way, stopping when
 //!    the objective stops improving. Each step solves Horn's closed form with the symmetric
 //!    scale ([`horn`]). A face unlike the template has several minima a few degrees apart, so
 //!    starts turned a few degrees off the result are tried too and the best minimum kept
-//!    (`search::polish`): then every starting pose ends in the same one.
+//!    (`search::polish`): then every starting pose ends in the same one. When a clearly
+//!    different finalist fits nearly as well, it is finished the same way and the two are
+//!    compared on the whole sample.
 //! 4. Confidence ([`Alignment::confidence`]): the trimmed residual, how much of the template's
 //!    face region the scan covers, and whether a clearly different rotation fits as well. A
 //!    cube, a hand or half a face reports failure instead of a pose.

@@ -62,9 +62,9 @@ pub struct AlignTimings {
     pub search: Duration,
     /// Icosphere levels the search used (1 when the first was acceptable).
     pub levels: usize,
-    /// Converging the distinct finalists on a common sample (for the distinctness).
+    /// Converging the distinct finalists (and the best one's half-turn) on a common sample.
     pub finalists: Duration,
-    /// Trimmed ICP of the winner on the whole sample.
+    /// Trimmed ICP of the winner on the whole sample (and of the runner-up, when ambiguous).
     pub converge: Duration,
     /// The hops out of shallow local minima around the converged winner.
     pub polish: Duration,
@@ -224,6 +224,24 @@ fn neighbourhood(state: &IcpState, angle: f64) -> impl Iterator<Item = Similarit
         })
 }
 
+/// The pose turned half a turn about the template region's depth axis. A face cut along its
+/// middle is nearly symmetric under that half-turn (upside down, the forehead's curve lies on
+/// the chin's), and the coarse search can lose the right one of the pair before the
+/// finalists: on a 30%-cut ICT actor, 5 of 11 poses converged upside down at 2.7 times the
+/// right pose's objective, the right pose among no finalist. Converging the leader's half-turn
+/// as a finalist too puts both sides of that symmetry to the same test. (Half-turns about the
+/// other axes put the face on the back of the head, where Trimmed ICP can fit it better than
+/// on the face, or shrink it to nothing.)
+fn half_turn(state: &IcpState, target: &AlignTarget) -> Similarity {
+    let turn = DQuat::from_axis_angle(target.depth_axis, std::f64::consts::PI);
+    let t = state.transform;
+    Similarity::new(
+        (turn * t.rotation).normalize(),
+        t.scale,
+        turn * t.translation,
+    )
+}
+
 /// `iterations` of Trimmed ICP from every start, approximately paired: enough to rank them.
 fn run_all(
     starts: &[Similarity],
@@ -340,28 +358,51 @@ struct Finalists {
     /// Objective of the best finalist at least `DIFFERENT_POSE_DEGREES` from the winner over
     /// the winner's; `None` when every finalist agreed.
     distinctness: Option<f64>,
+    /// The best finalist at least `DIFFERENT_POSE_DEGREES` from the winner.
+    runner_up: Option<IcpState>,
+}
+
+/// How much worse `other` fits than `best`.
+fn objective_ratio(other: &IcpState, best: &IcpState) -> f64 {
+    other.objective / best.objective.max(f64::MIN_POSITIVE)
 }
 
 impl Finalists {
     fn of(pool: &[IcpState], points: &[Vec3], target: &AlignTarget, params: &AlignParams) -> Self {
-        let finalists: Vec<IcpState> = distinct_ranked(pool.to_vec(), FINALISTS)
+        let distinct = distinct_ranked(pool.to_vec(), FINALISTS);
+        // The best candidate's half-turn runs alongside the finalists (the search's best
+        // candidate is the one its winner converges from, nearly always).
+        let starts: Vec<Similarity> = distinct
+            .iter()
+            .map(|c| c.transform)
+            .chain(distinct.first().map(|best| half_turn(best, target)))
+            .collect();
+        let finalists: Vec<IcpState> = starts
             .par_iter()
-            .map(|c| converge(points, target, c.transform, params))
+            .map(|&start| converge(points, target, start, params))
             .collect();
         let by_objective = |a: &&IcpState, b: &&IcpState| a.objective.total_cmp(&b.objective);
         let winner = *finalists
             .iter()
             .min_by(by_objective)
             .expect("the search always has a candidate");
-        let distinctness = finalists
+        let runner_up = finalists
             .iter()
             .filter(|c| degrees_apart(c, &winner) > DIFFERENT_POSE_DEGREES)
             .min_by(by_objective)
-            .map(|r| r.objective / winner.objective.max(f64::MIN_POSITIVE));
+            .copied();
         Self {
             winner,
-            distinctness,
+            distinctness: runner_up.map(|r| objective_ratio(&r, &winner)),
+            runner_up,
         }
+    }
+
+    /// Whether a clearly different finalist fits nearly as well as the winner: so nearly that
+    /// the confidence would doubt the pose.
+    fn ambiguous(&self) -> bool {
+        self.distinctness
+            .is_some_and(|ratio| ratio < DISTINCTNESS_TRUSTED)
     }
 
     /// Whether the winner is good enough to stop searching: residual at most `acceptable_rms`,
@@ -399,14 +440,38 @@ pub(crate) fn find_pose(sample: &[Vec3], target: &AlignTarget, params: &AlignPar
         }
         level += 1;
     };
-    let converged = converge(sample, target, finalists.winner.transform, params);
-    timings.converge = lap();
-    let (polished, turns) = polish(sample, target, converged, params);
-    timings.polish = lap();
+    let mut finish = |start: &IcpState| {
+        let converged = converge(sample, target, start.transform, params);
+        timings.converge += lap();
+        let (polished, turns) = polish(sample, target, converged, params);
+        timings.polish += lap();
+        seeds += turns;
+        polished
+    };
+    let mut best = finish(&finalists.winner);
+    let mut distinctness = finalists.distinctness;
+    // On the finalists' small sample and before the polish, the right pose can look no
+    // better than a wrong one (a 30%-cut ICT actor's right pose sits 8 degrees from a minimum
+    // that fits no better than its upside-down pose; the polish then more than halves its
+    // objective). So when a clearly different finalist is close, it is finished on the whole
+    // sample too, and the two compared there: the better wins, and their ratio is the
+    // distinctness.
+    if let Some(runner_up) = finalists.runner_up.filter(|_| finalists.ambiguous()) {
+        let other = finish(&runner_up);
+        if degrees_apart(&other, &best) > DIFFERENT_POSE_DEGREES {
+            let (winner, second) = if other.objective < best.objective {
+                (other, best)
+            } else {
+                (best, other)
+            };
+            best = winner;
+            distinctness = Some(objective_ratio(&second, &best));
+        }
+    }
     Found {
-        best: polished,
-        distinctness: finalists.distinctness,
-        seeds: seeds + turns,
+        best,
+        distinctness,
+        seeds,
         timings,
     }
 }

@@ -1,6 +1,6 @@
 //! What a scan is aligned to: the template's points in a k-d tree, and its face region.
 
-use glam::Vec3;
+use glam::{DMat3, DVec3, Vec3};
 use kiddo::SquaredEuclidean;
 use kiddo::immutable::float::kdtree::ImmutableKdTree;
 
@@ -48,6 +48,8 @@ pub struct AlignTarget {
     pub(crate) region: Vec<Vec3>,
     /// Template coordinates -> normalised coordinates (centroid and RMS radius of the region).
     pub(crate) normalisation: Normalisation,
+    /// The region's axis of least spread, normalised: a face's depth (forward) axis.
+    pub(crate) depth_axis: DVec3,
 }
 
 impl AlignTarget {
@@ -81,6 +83,7 @@ impl AlignTarget {
             tree: point_tree(&normalised),
             points: normalised,
             surface: None,
+            depth_axis: least_spread_axis(&region),
             region,
             normalisation,
         })
@@ -125,6 +128,23 @@ impl AlignTarget {
     }
 }
 
+/// The eigenvector of the smallest eigenvalue of the points' covariance (about the origin,
+/// where the normalised region is centred): power iteration on `trace * I - C`, whose
+/// largest eigenvector it is.
+fn least_spread_axis(points: &[Vec3]) -> DVec3 {
+    let covariance = points.iter().fold(DMat3::ZERO, |c, p| {
+        let p = p.as_dvec3();
+        c + DMat3::from_cols(p * p.x, p * p.y, p * p.z)
+    }) / points.len() as f64;
+    let trace = covariance.x_axis.x + covariance.y_axis.y + covariance.z_axis.z;
+    let flipped = DMat3::from_diagonal(DVec3::splat(trace)) - covariance;
+    let mut axis = DVec3::new(0.3, 0.5, 0.8).normalize();
+    for _ in 0..200 {
+        axis = (flipped * axis).normalize_or(DVec3::Z);
+    }
+    axis
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -147,6 +167,7 @@ mod tests {
             .apply(Vec3::new(4.5, 4.4, 0.01));
         let (distance, _) = target.closest_point(above);
         let scale = target.normalisation.forward.scale as f32;
+        assert!(target.depth_axis.abs().dot(DVec3::Z) > 0.999);
         assert!(
             distance.sqrt() < 0.011 * scale,
             "{}",
