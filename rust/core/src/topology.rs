@@ -422,6 +422,11 @@ fn build_edges(
     (edges, Rows { offsets, items }, face_edges)
 }
 
+/// An undirected edge as (smaller, larger) vertex, the way `Topology::edges` lists it.
+pub(crate) fn edge_key(a: u32, b: u32) -> [u32; 2] {
+    [a.min(b), a.max(b)]
+}
+
 /// Triangle components, labelled by decreasing size (label 0 is the largest).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Components {

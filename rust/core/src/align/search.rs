@@ -355,9 +355,6 @@ fn search_level(
 /// different one is.
 struct Finalists {
     winner: IcpState,
-    /// Objective of the best finalist at least `DIFFERENT_POSE_DEGREES` from the winner over
-    /// the winner's; `None` when every finalist agreed.
-    distinctness: Option<f64>,
     /// The best finalist at least `DIFFERENT_POSE_DEGREES` from the winner.
     runner_up: Option<IcpState>,
 }
@@ -391,17 +388,20 @@ impl Finalists {
             .filter(|c| degrees_apart(c, &winner) > DIFFERENT_POSE_DEGREES)
             .min_by(by_objective)
             .copied();
-        Self {
-            winner,
-            distinctness: runner_up.map(|r| objective_ratio(&r, &winner)),
-            runner_up,
-        }
+        Self { winner, runner_up }
+    }
+
+    /// Objective of the best finalist at least `DIFFERENT_POSE_DEGREES` from the winner over
+    /// the winner's; `None` when every finalist agreed.
+    fn distinctness(&self) -> Option<f64> {
+        self.runner_up
+            .map(|runner_up| objective_ratio(&runner_up, &self.winner))
     }
 
     /// Whether a clearly different finalist fits nearly as well as the winner: so nearly that
     /// the confidence would doubt the pose.
     fn ambiguous(&self) -> bool {
-        self.distinctness
+        self.distinctness()
             .is_some_and(|ratio| ratio < DISTINCTNESS_TRUSTED)
     }
 
@@ -409,7 +409,7 @@ impl Finalists {
     /// and coverage and distinctness where the confidence fully trusts them. A pose that
     /// would be reported as doubtful gets a finer search first.
     fn trusted(&self, points: &[Vec3], target: &AlignTarget, params: &AlignParams) -> bool {
-        let quality = assess(points, target, &self.winner, self.distinctness);
+        let quality = assess(points, target, &self.winner, self.distinctness());
         quality.relative_rms <= params.acceptable_rms
             && quality.coverage >= COVERAGE_TRUSTED
             && quality.distinctness >= DISTINCTNESS_TRUSTED
@@ -449,7 +449,7 @@ pub(crate) fn find_pose(sample: &[Vec3], target: &AlignTarget, params: &AlignPar
         polished
     };
     let mut best = finish(&finalists.winner);
-    let mut distinctness = finalists.distinctness;
+    let mut distinctness = finalists.distinctness();
     // On the finalists' small sample and before the polish, the right pose can look no
     // better than a wrong one (a 30%-cut ICT actor's right pose sits 8 degrees from a minimum
     // that fits no better than its upside-down pose; the polish then more than halves its

@@ -27,7 +27,7 @@ use rayon::prelude::*;
 
 use super::work::Work;
 use super::{CleanupOptions, HoleReport, SkippedHole};
-use crate::topology::Topology;
+use crate::topology::{Topology, edge_key};
 
 /// A bi-Laplace patch whose neighbouring normals differ by more than this (degrees) has
 /// folded: the surface around the hole turns back on itself (eyelids and lips rolling into
@@ -449,10 +449,6 @@ fn relax(context: &Context, patch: &mut Patch) {
             break;
         }
     }
-}
-
-fn edge_key(a: u32, b: u32) -> [u32; 2] {
-    [a.min(b), a.max(b)]
 }
 
 /// Every triangle side by its undirected edge, sorted: runs of one key are an edge's faces,

@@ -12,7 +12,7 @@ use std::collections::{BinaryHeap, HashMap, HashSet};
 
 use super::CleanupOptions;
 use super::work::Work;
-use crate::topology::Topology;
+use crate::topology::{Topology, edge_key};
 
 /// Rounds of cutting; each round cuts every strip whose stretch of loop no earlier cut of
 /// the round touched, then looks at the border again.
@@ -278,10 +278,6 @@ fn lp_span(lp: &[u32], neck: Neck) -> Vec<u32> {
     (0..=neck.offset)
         .map(|k| lp[(neck.start + k) % lp.len()])
         .collect()
-}
-
-fn edge_key(a: u32, b: u32) -> [u32; 2] {
-    [a.min(b), a.max(b)]
 }
 
 /// The shortest path over mesh edges, by length: A* with the straight-line distance to `to`
