@@ -133,18 +133,9 @@ def make_scan(
     side = float(rng.choice([-1.0, 1.0]))
     unit = str(rng.choice(list(UNITS)))
     pose = random_pose(rng, UNITS[unit])
-    cameras = [
-        DepthCamera(view_direction(yaw, scanner.pitch_degrees), head, kit.triangles, scanner.camera_pixel)
-        for yaw in (0.0, side * scanner.side_view_degrees)
-    ]
-
-    bottom = head[kit.landmarks, 1].min() - scanner.neck_below_chin
-    grid = CylinderGrid.sample(head, kit.triangles, scanner, bottom)
-    seen = seen_by_any(cameras, grid.points, grid.normals, scanner)
-    positions, triangles, rays = grid.mesh(grid.hit & seen, scanner.max_edge_steps * scanner.spacing)
-    positions = positions + rng.normal(scale=scanner.noise, size=(len(positions), 1)) * rays
-    centroid = positions.mean(axis=0)
     truth = head[kit.landmarks]
+    positions, triangles, rays, cameras = resample(head, kit.triangles, truth, side, scanner, rng)
+    centroid = positions.mean(axis=0)
     truth_seen = seen_by_any(cameras, truth, vertex_normals(head, kit.triangles)[kit.landmarks], scanner)
     clean = fidmark.Mesh(positions, triangles).info()
     border_zone = near_border(triangles, len(positions), rings=3)
@@ -174,6 +165,22 @@ def make_scan(
             "pose": pose,
         },
     )
+
+
+def resample(head, triangles, landmarks, side: float, scanner: Scanner, rng):
+    """The raw scan of a head (cm, Y up, face toward +Z) by the two cameras, the side one
+    turned to `side` (+1 or -1), with its noise: positions, triangles, each vertex's ray and
+    the cameras. The grid reaches `scanner.neck_below_chin` below the lowest landmark."""
+    cameras = [
+        DepthCamera(view_direction(yaw, scanner.pitch_degrees), head, triangles, scanner.camera_pixel)
+        for yaw in (0.0, side * scanner.side_view_degrees)
+    ]
+    bottom = landmarks[:, 1].min() - scanner.neck_below_chin
+    grid = CylinderGrid.sample(head, triangles, scanner, bottom)
+    seen = seen_by_any(cameras, grid.points, grid.normals, scanner)
+    positions, triangles, rays = grid.mesh(grid.hit & seen, scanner.max_edge_steps * scanner.spacing)
+    positions = positions + rng.normal(scale=scanner.noise, size=(len(positions), 1)) * rays
+    return positions, triangles, rays, cameras
 
 
 def view_direction(yaw_degrees: float, pitch_degrees: float = 0.0) -> np.ndarray:
