@@ -76,8 +76,13 @@ impl Frame {
 enum Rule {
     /// The nose tip, by the paper's two-sphere search.
     NoseTip,
-    /// The farthest convex point along a direction.
-    Prominent { direction: Vec3, midline: bool },
+    /// The farthest convex point along a direction; with `facing`, among the points whose
+    /// surface faces that way (the ala's side wall, not the cheek beyond it).
+    Prominent {
+        direction: Vec3,
+        midline: bool,
+        facing: bool,
+    },
     /// The most posterior point of the midline profile.
     Deepest,
     /// A corner or junction: among the most concave points (the [`CONCAVE_SHARE`] of lowest
@@ -93,6 +98,16 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
     let forward = |midline| Rule::Prominent {
         direction: FORWARD,
         midline,
+        facing: false,
+    };
+    // The alare is the most lateral point of the ala's sideways-facing wall (as on the
+    // template): farther out, the cheek beside the nose is convex too and lies farther out
+    // still, and without the facing test the point landed on it, 6 mm lateral and 3 mm behind
+    // the template's own alare on a scan of the template itself (bench/accuracy/bias.py).
+    let sideways = |direction| Rule::Prominent {
+        direction,
+        midline: false,
+        facing: true,
     };
     let concave = |midline, toward| Rule::Concave { midline, toward };
     Some(match name {
@@ -104,23 +119,12 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
             Rule::Prominent {
                 direction: (FORWARD - 2.0 * UP).normalize(),
                 midline: true,
+                facing: false,
             },
             0.010,
         ),
-        "al_L" => (
-            Rule::Prominent {
-                direction: LEFT,
-                midline: false,
-            },
-            0.008,
-        ),
-        "al_R" => (
-            Rule::Prominent {
-                direction: -LEFT,
-                midline: false,
-            },
-            0.008,
-        ),
+        "al_L" => (sideways(LEFT), 0.008),
+        "al_R" => (sideways(-LEFT), 0.008),
         "n" => (Rule::Deepest, 0.012),
         "sto" => (Rule::Deepest, 0.005),
         "sl" => (Rule::Deepest, 0.007),
@@ -136,6 +140,13 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
 
 /// See [`Rule::Concave`].
 const CONCAVE_SHARE: f32 = 0.1;
+
+/// "Faces that way" for [`Rule::Prominent`] with `facing`: the normal within about 45
+/// degrees of the direction (its cosine above this), with the gate's softness below. The
+/// gate must be sharp: a point a few millimetres farther out gains several e-folds of
+/// [`HEIGHT_SOFTNESS`], which a soft gate would not outweigh.
+const FACING_MIN_COSINE: f32 = 0.7;
+const FACING_SOFTNESS: f32 = 0.02;
 
 /// How much farther along its direction (template metres) a candidate must lie to weigh e
 /// times more: the softness of "the most anterior / posterior / lateral point" (see
@@ -329,12 +340,20 @@ impl Search<'_> {
         let candidates = self.vertices(midline);
         let weighted: Vec<Weighted> = match rule {
             Rule::NoseTip => unreachable!("the nose tip has its own search"),
-            Rule::Prominent { direction, .. } => {
+            Rule::Prominent {
+                direction, facing, ..
+            } => {
                 let direction = self.frame.direction(direction);
                 self.weigh(&candidates, midline, |v| {
                     // Convex first: a fold in front of the feature does not count.
-                    let convex = self.scan.curvature[v as usize].mean() / CONVEX_SOFTNESS;
-                    self.height(v, direction) + soft::ln_sigmoid(convex)
+                    let curvature = &self.scan.curvature[v as usize];
+                    let convex = soft::ln_sigmoid(curvature.mean() / CONVEX_SOFTNESS);
+                    let faces = if facing {
+                        faces_along(curvature, direction)
+                    } else {
+                        0.0
+                    };
+                    self.height(v, direction) + convex + faces
                 })
             }
             Rule::Deepest => {
@@ -492,6 +511,13 @@ fn concavity_scale(candidates: &[u32], concavity: &[f32]) -> (f32, f32) {
     let at = |q: f32| values[((values.len() - 1) as f32 * q).round() as usize];
     let share = at(CONCAVE_SHARE);
     (share, (at(0.5) - share).max(f32::EPSILON))
+}
+
+/// The log-gate of "the surface at this vertex faces along `direction`" (either side: the
+/// fitted normal's orientation does not matter, only that it is not across the direction).
+fn faces_along(curvature: &Curvature, direction: Vec3) -> f32 {
+    let normal = curvature.dir1.cross(curvature.dir2).normalize_or_zero();
+    soft::ln_sigmoid((normal.dot(direction).abs() - FACING_MIN_COSINE) / FACING_SOFTNESS)
 }
 
 /// Mean curvature averaged over each vertex and its neighbours: a scanner's noise of a tenth
