@@ -297,6 +297,7 @@ fn min_area_triangulation(
         return Some(vec![[ring[0], ring[1], ring[2]]]);
     }
     let points: Vec<Vec3> = ring.iter().map(|&v| positions[v as usize]).collect();
+    let axes = Axes::new(&points);
     let chord_ok = |i: usize, j: usize| {
         j == i + 1 || (i == 0 && j == n - 1) || !context.has_edge(ring[i], ring[j])
     };
@@ -317,32 +318,36 @@ fn min_area_triangulation(
             }
             let (a, b) = (points[i], points[j]);
             let area = |k: usize| 0.5 * (points[k] - a).cross(b - a).length();
-            let value = |k: usize| cost[i * n + k] + cost[k * n + j] + area(k);
-            // Start from the split that was best one vertex shorter: usually close to this
-            // one's best, it lets the loop skip most splits without their areas.
-            let (mut best, mut best_k) = match split[i * n + j - 1] {
-                k if (k as usize) > i && (k as usize) < j => (value(k as usize), k),
-                _ => (f32::INFINITY, u32::MAX),
+            let mut best = Best {
+                value: f32::INFINITY,
+                k: u32::MAX,
             };
-            let left = &cost[i * n + i + 1..i * n + j];
-            let right = &below[j * n + i + 1..j * n + j];
-            for (k, (&l, &r)) in (i + 1..j).zip(left.iter().zip(right)) {
-                // Areas are never negative, so a split already dearer than the best cannot
-                // win and its triangle's area is not needed. Ties go to the smaller k.
-                let c = l + r;
-                let k = k as u32;
-                if c > best || (c == best && k >= best_k) {
-                    continue;
+            // Most of a large hole is nearly flat, where every split costs about the same:
+            // no bound prunes the splits, so their values are computed a block at a time.
+            let mut k = i + 1;
+            while k + SPLIT_BLOCK <= j {
+                let block = k..k + SPLIT_BLOCK;
+                let values = axes.block_values(
+                    &cost[i * n + block.start..i * n + block.end],
+                    &below[j * n + block.start..j * n + block.end],
+                    block.clone(),
+                    a,
+                    b - a,
+                );
+                // The best only falls, so a block with nothing at or below it holds no winner.
+                if values.iter().fold(false, |any, &v| any | (v <= best.value)) {
+                    for (k, v) in block.zip(values) {
+                        best.consider(k, v);
+                    }
                 }
-                let v = c + area(k as usize);
-                if v < best || (v == best && k < best_k) {
-                    best = v;
-                    best_k = k;
-                }
+                k += SPLIT_BLOCK;
             }
-            cost[i * n + j] = best;
-            below[j * n + i] = best;
-            split[i * n + j] = best_k;
+            for k in k..j {
+                best.consider(k, cost[i * n + k] + cost[k * n + j] + area(k));
+            }
+            cost[i * n + j] = best.value;
+            below[j * n + i] = best.value;
+            split[i * n + j] = best.k;
         }
     }
     if !cost[n - 1].is_finite() {
@@ -360,6 +365,74 @@ fn min_area_triangulation(
         stack.push((k, j));
     }
     Some(triangles)
+}
+
+/// The cheapest split of a stretch of border so far.
+struct Best {
+    value: f32,
+    k: u32,
+}
+
+impl Best {
+    /// Takes split `k` of value `v` if it is cheaper; ties go to the smaller k.
+    fn consider(&mut self, k: usize, v: f32) {
+        let k = k as u32;
+        if v < self.value || (v == self.value && k < self.k) {
+            self.value = v;
+            self.k = k;
+        }
+    }
+}
+
+/// Splits of the triangulation's inner loop computed side by side (two SSE registers).
+const SPLIT_BLOCK: usize = 8;
+
+/// The border's points one array per axis, so that consecutive splits are consecutive lanes.
+struct Axes {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+}
+
+impl Axes {
+    fn new(points: &[Vec3]) -> Self {
+        Self {
+            x: points.iter().map(|p| p.x).collect(),
+            y: points.iter().map(|p| p.y).collect(),
+            z: points.iter().map(|p| p.z).collect(),
+        }
+    }
+
+    /// `left[k] + right[k] + area(a, p_k, a + e)` for a block of splits `ks`: the arithmetic
+    /// of `0.5 * (p - a).cross(e).length()` in glam, operation for operation, so that the
+    /// values are the scalar loop's to the bit, written over fixed-size arrays so that it
+    /// compiles to vector instructions.
+    fn block_values(
+        &self,
+        left: &[f32],
+        right: &[f32],
+        ks: std::ops::Range<usize>,
+        a: Vec3,
+        e: Vec3,
+    ) -> [f32; SPLIT_BLOCK] {
+        let block = |values: &[f32]| -> [f32; SPLIT_BLOCK] {
+            values.try_into().expect("a block of SPLIT_BLOCK splits")
+        };
+        let (left, right) = (block(left), block(right));
+        let (x, y, z) = (
+            block(&self.x[ks.clone()]),
+            block(&self.y[ks.clone()]),
+            block(&self.z[ks]),
+        );
+        std::array::from_fn(|k| {
+            let (dx, dy, dz) = (x[k] - a.x, y[k] - a.y, z[k] - a.z);
+            let cx = dy * e.z - e.y * dz;
+            let cy = dz * e.x - e.z * dx;
+            let cz = dx * e.y - e.x * dy;
+            let area = 0.5 * ((cx * cx) + (cy * cy) + (cz * cz)).sqrt();
+            left[k] + right[k] + area
+        })
+    }
 }
 
 /// Liepa's refinement: a triangle is split at its centroid when the centroid is farther
