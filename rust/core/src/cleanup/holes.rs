@@ -12,15 +12,17 @@
 //!    meets the surface with continuous tangent planes. Where the surface around the hole
 //!    turns back on itself (eyelids and lips rolling into their linings) that patch folds;
 //!    it is then faired as a membrane (Laplace equation, border fixed) instead. The sparse
-//!    systems are solved by faer's LU.
+//!    systems, written in their symmetric positive definite form, are solved by faer's
+//!    Cholesky factorisation.
 //!
 //! New vertices get UVs interpolated from the border: each is a centroid of three earlier
 //! vertices, and gets the mean of their UVs.
 
 use std::collections::{HashMap, HashSet};
 
+use faer::Side;
 use faer::prelude::*;
-use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{SparseColMat, Triplet};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
@@ -554,6 +556,13 @@ fn interior_edges(
 /// Weights are cotangents, recomputed from the last solution a few times: uniform
 /// ("umbrella") weights make the patch sag wherever its edges are shorter or longer than
 /// the mesh's, and the first patch is flat, so its own cotangents are only a start.
+///
+/// The normalised Laplacian is `L = D^-1 K`, with `K` the symmetric matrix of cotangent
+/// weights and `D` their sums. Each equation is multiplied by its vertex's sum: `L L x = 0`
+/// becomes `K D^-1 K x = 0` and `L x = 0` becomes `-K x = 0`, the same solutions, but over
+/// the new vertices both systems are symmetric positive definite (the weights are positive),
+/// so a sparse Cholesky factorisation solves them, at about a third of the cost of the LU the
+/// unscaled systems needed.
 fn fair(
     mesh_triangles: &[[u32; 3]],
     context: &Context,
@@ -590,9 +599,9 @@ fn fair(
             .map(|&f| mesh_triangles[f as usize]);
         around[n + i].extend(mesh_faces);
     }
-    let mut symbolic: Option<SymbolicLu<usize>> = None;
+    let mut symbolic: Option<SymbolicLlt<usize>> = None;
     for _ in 0..ROUNDS {
-        let rows: Vec<Vec<(u32, f64)>> = around
+        let rows: Vec<LaplacianRow> = around
             .iter()
             .enumerate()
             .map(|(i, faces)| laplacian_row(|v| patch.position(v), vertex_of(i), faces))
@@ -607,26 +616,29 @@ fn fair(
                 None => coefficients.push((z, c)),
             };
             match fairing {
-                // (L L x)_u = sum over w of L_uw * L(x)_w.
+                // (K D^-1 K x)_u = sum over w of K_uw * K(x)_w / D_w.
                 Fairing::Smooth => {
-                    for &(w, luw) in laplacian {
+                    for &(w, kuw) in &laplacian.weights {
                         let next =
                             &rows[row_of(w).expect("a neighbour of a new vertex is in the patch")];
-                        for &(z, lwz) in next {
-                            add(z, luw * lwz);
+                        let scale = kuw / next.total;
+                        for &(z, kwz) in &next.weights {
+                            add(z, scale * kwz);
                         }
                     }
                 }
-                // L(x)_u = 0: the patch meets the border, not the ring around it.
+                // -K(x)_u = 0: the patch meets the border, not the ring around it.
                 Fairing::Membrane => {
-                    for &(z, luz) in laplacian {
-                        add(z, luz);
+                    for &(z, kuz) in &laplacian.weights {
+                        add(z, -kuz);
                     }
                 }
             }
             for &(z, c) in &coefficients {
                 match unknown(z) {
-                    Some(col) => triplets.push(Triplet::new(row, col, c)),
+                    // The factorisation reads the lower triangle only.
+                    Some(col) if col <= row => triplets.push(Triplet::new(row, col, c)),
+                    Some(_) => {}
                     None => {
                         let q = patch.position(z).as_dvec3();
                         for axis in 0..3 {
@@ -638,18 +650,19 @@ fn fair(
         }
         let matrix = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
             .map_err(|e| format!("the fairing system could not be built ({e:?})"))?;
-        // Every round has the same pattern (the patch's triangles do not change, and no
-        // weight is zero), so the ordering and symbolic factorisation are done once.
+        // Every round has the same pattern (the patch's triangles do not change, and every
+        // coefficient is kept, even one that happens to vanish), so the ordering and symbolic
+        // factorisation are done once.
         let symbolic = match &symbolic {
             Some(symbolic) => symbolic,
             None => symbolic.insert(
-                SymbolicLu::try_new(matrix.symbolic())
+                SymbolicLlt::try_new(matrix.symbolic(), Side::Lower)
                     .map_err(|e| format!("the fairing system could not be ordered ({e:?})"))?,
             ),
         };
-        let lu = Lu::try_new_with_symbolic(symbolic.clone(), matrix.as_ref())
-            .map_err(|e| format!("the fairing system is singular ({e:?})"))?;
-        let solution = lu.solve(&rhs);
+        let llt = Llt::try_new_with_symbolic(symbolic.clone(), matrix.as_ref(), Side::Lower)
+            .map_err(|e| format!("the fairing system is not positive definite ({e:?})"))?;
+        let solution = llt.solve(&rhs);
         for (i, added) in patch.added.iter_mut().enumerate() {
             let q = Vec3::new(
                 solution[(i, 0)] as f32,
@@ -665,10 +678,18 @@ fn fair(
     Ok(())
 }
 
-/// Row `w` of the normalised cotangent Laplacian, `L(x)_w = sum_z c_wz (x_z - x_w) / sum_z
-/// c_wz`, from the triangles around `w`. Cotangents of obtuse angles are negative and would
-/// let the system lose its diagonal dominance; they are clamped to a small positive weight.
-fn laplacian_row(position: impl Fn(u32) -> Vec3, w: u32, faces: &[[u32; 3]]) -> Vec<(u32, f64)> {
+/// Row `w` of the cotangent Laplacian before normalisation: `K(x)_w = sum_z c_wz (x_z -
+/// x_w)`, as the weights `c_wz` and `-total` at `w` itself, and `total = sum_z c_wz`, what
+/// the normalised Laplacian divides it by.
+struct LaplacianRow {
+    weights: Vec<(u32, f64)>,
+    total: f64,
+}
+
+/// Row `w` of the cotangent Laplacian, from the triangles around `w`. Cotangents of obtuse
+/// angles are negative and would let the system lose its diagonal dominance (and its
+/// definiteness); they are clamped to a small positive weight.
+fn laplacian_row(position: impl Fn(u32) -> Vec3, w: u32, faces: &[[u32; 3]]) -> LaplacianRow {
     const MIN_WEIGHT: f64 = 0.05;
     let p = |v: u32| position(v).as_dvec3();
     let mut weights: Vec<(u32, f64)> = Vec::new();
@@ -691,9 +712,8 @@ fn laplacian_row(position: impl Fn(u32) -> Vec3, w: u32, faces: &[[u32; 3]]) -> 
         *c = c.max(MIN_WEIGHT);
     }
     let total: f64 = weights.iter().map(|(_, c)| c).sum();
-    let mut row: Vec<(u32, f64)> = weights.into_iter().map(|(z, c)| (z, c / total)).collect();
-    row.push((w, -1.0));
-    row
+    weights.push((w, -total));
+    LaplacianRow { weights, total }
 }
 
 /// Largest angle between the normals of two patch triangles that share an edge.
