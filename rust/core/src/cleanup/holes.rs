@@ -303,70 +303,117 @@ fn min_area_triangulation(
     let chord_ok = |i: usize, j: usize| {
         j == i + 1 || (i == 0 && j == n - 1) || !context.has_edge(ring[i], ring[j])
     };
-    // cost[i * n + j] for i < j; `below[j * n + i]` holds the same value, so that the inner
-    // loop over k reads both of its terms from consecutive memory.
-    let mut cost = vec![f32::INFINITY; n * n];
-    let mut below = vec![f32::INFINITY; n * n];
-    let mut split = vec![u32::MAX; n * n];
-    for i in 0..n - 1 {
-        cost[i * n + i + 1] = 0.0;
-        below[(i + 1) * n + i] = 0.0;
-    }
+    let mut table = Table::new(n);
     for gap in 2..n {
-        for i in 0..n - gap {
-            let j = i + gap;
-            if !chord_ok(i, j) {
+        // The stretches of one length depend only on shorter ones, so they are solved side
+        // by side when there are enough splits to share out: on a long border (a mouth)
+        // this loop is most of the hole's time, and the hole most of the step's.
+        let solve = |i: usize| chord_ok(i, i + gap).then(|| table.best_split(&axes, i, i + gap));
+        let starts = 0..n - gap;
+        let best: Vec<Option<Best>> = if starts.len() * gap >= PARALLEL_SPLITS {
+            starts.into_par_iter().map(solve).collect()
+        } else {
+            starts.map(solve).collect()
+        };
+        for (i, best) in best.into_iter().enumerate() {
+            if let Some(best) = best {
+                table.set(i, i + gap, best);
+            }
+        }
+    }
+    table.triangles(ring)
+}
+
+/// Splits per stretch length above which the triangulation shares the stretches out between
+/// threads (below it, handing them out costs more than it saves).
+const PARALLEL_SPLITS: usize = 20_000;
+
+/// The triangulation's table: `cost[i * n + j]` for i < j, with `below[j * n + i]` holding
+/// the same value so that the loop over splits k reads both of its terms, `cost[i][k]` and
+/// `cost[k][j]`, from consecutive memory; `split[i * n + j]` is the best k.
+struct Table {
+    n: usize,
+    cost: Vec<f32>,
+    below: Vec<f32>,
+    split: Vec<u32>,
+}
+
+impl Table {
+    fn new(n: usize) -> Self {
+        let mut table = Self {
+            n,
+            cost: vec![f32::INFINITY; n * n],
+            below: vec![f32::INFINITY; n * n],
+            split: vec![u32::MAX; n * n],
+        };
+        for i in 0..n - 1 {
+            table.cost[i * n + i + 1] = 0.0;
+            table.below[(i + 1) * n + i] = 0.0;
+        }
+        table
+    }
+
+    fn set(&mut self, i: usize, j: usize, best: Best) {
+        let n = self.n;
+        self.cost[i * n + j] = best.value;
+        self.below[j * n + i] = best.value;
+        self.split[i * n + j] = best.k;
+    }
+
+    /// The cheapest split k of the stretch from i to j: `cost[i][k] + cost[k][j]` plus the
+    /// area of triangle (i, k, j). Most of a large hole is nearly flat, where every split
+    /// costs about the same and no bound prunes them, so their values are computed a block
+    /// at a time.
+    fn best_split(&self, axes: &Axes, i: usize, j: usize) -> Best {
+        let n = self.n;
+        let a = axes.point(i);
+        let e = axes.point(j) - a;
+        let splits = i + 1..j;
+        let whole = splits.len() - splits.len() % SPLIT_BLOCK;
+        let left = &self.cost[i * n + splits.start..][..whole];
+        let right = &self.below[j * n + splits.start..][..whole];
+        let mut best = Best {
+            value: f32::INFINITY,
+            k: u32::MAX,
+        };
+        let blocks = blocks(left)
+            .zip(blocks(right))
+            .zip(axes.blocks(splits.start..splits.start + whole));
+        for (first, ((left, right), points)) in (splits.start..).step_by(SPLIT_BLOCK).zip(blocks) {
+            let values = block_values(left, right, points, a, e);
+            // The best only falls, so a block with nothing at or below it holds no winner.
+            if values.iter().fold(false, |any, &v| any | (v <= best.value)) {
+                for (k, v) in (first..).zip(values) {
+                    best.consider(k, v);
+                }
+            }
+        }
+        for k in splits.start + whole..j {
+            let area = 0.5 * (axes.point(k) - a).cross(e).length();
+            best.consider(k, self.cost[i * n + k] + self.cost[k * n + j] + area);
+        }
+        best
+    }
+
+    /// The triangles of the best triangulation, or `None` when every one repeats a mesh edge.
+    fn triangles(&self, ring: &[u32]) -> Option<Vec<[u32; 3]>> {
+        let n = self.n;
+        if !self.cost[n - 1].is_finite() {
+            return None;
+        }
+        let mut triangles = Vec::with_capacity(n - 2);
+        let mut stack = vec![(0usize, n - 1)];
+        while let Some((i, j)) = stack.pop() {
+            if j <= i + 1 {
                 continue;
             }
-            let (a, b) = (points[i], points[j]);
-            let area = |k: usize| 0.5 * (points[k] - a).cross(b - a).length();
-            let mut best = Best {
-                value: f32::INFINITY,
-                k: u32::MAX,
-            };
-            // Most of a large hole is nearly flat, where every split costs about the same:
-            // no bound prunes the splits, so their values are computed a block at a time.
-            let mut k = i + 1;
-            while k + SPLIT_BLOCK <= j {
-                let block = k..k + SPLIT_BLOCK;
-                let values = axes.block_values(
-                    &cost[i * n + block.start..i * n + block.end],
-                    &below[j * n + block.start..j * n + block.end],
-                    block.clone(),
-                    a,
-                    b - a,
-                );
-                // The best only falls, so a block with nothing at or below it holds no winner.
-                if values.iter().fold(false, |any, &v| any | (v <= best.value)) {
-                    for (k, v) in block.zip(values) {
-                        best.consider(k, v);
-                    }
-                }
-                k += SPLIT_BLOCK;
-            }
-            for k in k..j {
-                best.consider(k, cost[i * n + k] + cost[k * n + j] + area(k));
-            }
-            cost[i * n + j] = best.value;
-            below[j * n + i] = best.value;
-            split[i * n + j] = best.k;
+            let k = self.split[i * n + j] as usize;
+            triangles.push([ring[i], ring[k], ring[j]]);
+            stack.push((i, k));
+            stack.push((k, j));
         }
+        Some(triangles)
     }
-    if !cost[n - 1].is_finite() {
-        return None;
-    }
-    let mut triangles = Vec::with_capacity(n - 2);
-    let mut stack = vec![(0usize, n - 1)];
-    while let Some((i, j)) = stack.pop() {
-        if j <= i + 1 {
-            continue;
-        }
-        let k = split[i * n + j] as usize;
-        triangles.push([ring[i], ring[k], ring[j]]);
-        stack.push((i, k));
-        stack.push((k, j));
-    }
-    Some(triangles)
 }
 
 /// The cheapest split of a stretch of border so far.
@@ -389,6 +436,15 @@ impl Best {
 /// Splits of the triangulation's inner loop computed side by side (two SSE registers).
 const SPLIT_BLOCK: usize = 8;
 
+type Block<'a> = &'a [f32; SPLIT_BLOCK];
+
+/// `values` (a whole number of blocks long) block by block.
+fn blocks(values: &[f32]) -> impl Iterator<Item = Block<'_>> {
+    values
+        .chunks_exact(SPLIT_BLOCK)
+        .map(|block| block.try_into().expect("chunks_exact gives whole blocks"))
+}
+
 /// The border's points one array per axis, so that consecutive splits are consecutive lanes.
 struct Axes {
     x: Vec<f32>,
@@ -405,36 +461,41 @@ impl Axes {
         }
     }
 
-    /// `left[k] + right[k] + area(a, p_k, a + e)` for a block of splits `ks`: the arithmetic
-    /// of `0.5 * (p - a).cross(e).length()` in glam, operation for operation, so that the
-    /// values are the scalar loop's to the bit, written over fixed-size arrays so that it
-    /// compiles to vector instructions.
-    fn block_values(
-        &self,
-        left: &[f32],
-        right: &[f32],
-        ks: std::ops::Range<usize>,
-        a: Vec3,
-        e: Vec3,
-    ) -> [f32; SPLIT_BLOCK] {
-        let block = |values: &[f32]| -> [f32; SPLIT_BLOCK] {
-            values.try_into().expect("a block of SPLIT_BLOCK splits")
-        };
-        let (left, right) = (block(left), block(right));
-        let (x, y, z) = (
-            block(&self.x[ks.clone()]),
-            block(&self.y[ks.clone()]),
-            block(&self.z[ks]),
-        );
-        std::array::from_fn(|k| {
-            let (dx, dy, dz) = (x[k] - a.x, y[k] - a.y, z[k] - a.z);
-            let cx = dy * e.z - e.y * dz;
-            let cy = dz * e.x - e.z * dx;
-            let cz = dx * e.y - e.x * dy;
-            let area = 0.5 * ((cx * cx) + (cy * cy) + (cz * cz)).sqrt();
-            left[k] + right[k] + area
-        })
+    fn point(&self, k: usize) -> Vec3 {
+        Vec3::new(self.x[k], self.y[k], self.z[k])
     }
+
+    /// The points of `ks` (a whole number of blocks), block by block and axis by axis.
+    fn blocks(
+        &self,
+        ks: std::ops::Range<usize>,
+    ) -> impl Iterator<Item = (Block<'_>, Block<'_>, Block<'_>)> {
+        blocks(&self.x[ks.clone()])
+            .zip(blocks(&self.y[ks.clone()]))
+            .zip(blocks(&self.z[ks]))
+            .map(|((x, y), z)| (x, y, z))
+    }
+}
+
+/// `left[k] + right[k] + area(a, p_k, a + e)` for a block of splits: the arithmetic of
+/// `0.5 * (p - a).cross(e).length()` in glam, operation for operation, so that the values are
+/// the scalar loop's to the bit, written over fixed-size arrays so that it compiles to vector
+/// instructions.
+fn block_values(
+    left: Block,
+    right: Block,
+    (x, y, z): (Block, Block, Block),
+    a: Vec3,
+    e: Vec3,
+) -> [f32; SPLIT_BLOCK] {
+    std::array::from_fn(|k| {
+        let (dx, dy, dz) = (x[k] - a.x, y[k] - a.y, z[k] - a.z);
+        let cx = dy * e.z - e.y * dz;
+        let cy = dz * e.x - e.z * dx;
+        let cz = dx * e.y - e.x * dy;
+        let area = 0.5 * ((cx * cx) + (cy * cy) + (cz * cz)).sqrt();
+        left[k] + right[k] + area
+    })
 }
 
 /// Liepa's refinement: a triangle is split at its centroid when the centroid is farther
