@@ -62,21 +62,30 @@ impl Rows<u32> {
         drop_empty: bool,
     ) -> (Self, Vec<u32>) {
         let mut offsets = Vec::with_capacity(self.offsets.len());
-        let mut items = Vec::with_capacity(self.items.len());
+        // No row can grow, so items are written in place and cut to length after, without
+        // a push (and its capacity check) per item.
+        let mut items = vec![0u32; self.items.len()];
+        let mut written = 0;
         let mut kept = Vec::with_capacity(if drop_empty { self.len() } else { 0 });
         offsets.push(0);
-        for i in 0..self.len() {
-            let before = items.len();
-            items.extend(self.row(i).iter().filter_map(|&item| renumber(item)));
+        for row in self.offsets.windows(2) {
+            let before = written;
+            for &item in &self.items[row[0] as usize..row[1] as usize] {
+                if let Some(new) = renumber(item) {
+                    items[written] = new;
+                    written += 1;
+                }
+            }
             if drop_empty {
-                if items.len() == before {
+                if written == before {
                     kept.push(u32::MAX);
                     continue;
                 }
                 kept.push(offsets.len() as u32 - 1);
             }
-            offsets.push(items.len() as u32);
+            offsets.push(written as u32);
         }
+        items.truncate(written);
         (Self { offsets, items }, kept)
     }
 }
@@ -128,8 +137,11 @@ impl Topology {
             }
         }
         let renumber_face = |f: u32| Some(face_id[f as usize]).filter(|&id| id != u32::MAX);
-        let (vertex_faces, _) = self.vertex_faces.renumbered(renumber_face, false);
-        let (edge_faces, edge_id) = self.edge_faces.renumbered(renumber_face, true);
+        // The two adjacencies are independent: one per core.
+        let ((vertex_faces, _), (edge_faces, edge_id)) = rayon::join(
+            || self.vertex_faces.renumbered(renumber_face, false),
+            || self.edge_faces.renumbered(renumber_face, true),
+        );
         let edges = self
             .edges
             .iter()

@@ -340,7 +340,11 @@ fn finish(
 ) -> Result<Cleaned, CleanupError> {
     let vertex_origin = unreferenced::compact(&mut work);
     let mesh = work.to_mesh().map_err(CleanupError::Internal)?;
-    let normals = normals::vertex_normals(mesh.positions(), mesh.triangles());
+    // The normals and the final counts read the clean mesh only: one per core.
+    let (normals, counts) = rayon::join(
+        || normals::vertex_normals(mesh.positions(), mesh.triangles()),
+        || OutputCounts::of(&mesh),
+    );
 
     let mut vertex_map = vec![REMOVED; input.vertex_count()];
     for (new, &old) in vertex_origin.iter().enumerate() {
@@ -362,11 +366,10 @@ fn finish(
     report.faces_removed_percent = percent(kept_triangles, input.triangle_count());
     report.output_vertices = mesh.vertex_count();
     report.output_triangles = mesh.triangle_count();
-    let topology = crate::topology::Topology::new(mesh.vertex_count(), mesh.triangles());
-    report.output_components = topology.components().count();
-    report.output_boundary_loops = topology.boundary_loops().len();
-    report.output_non_manifold_edges = topology.non_manifold_edges().len();
-    report.output_non_manifold_vertices = topology.non_manifold_vertices().len();
+    report.output_components = counts.components;
+    report.output_boundary_loops = counts.boundary_loops;
+    report.output_non_manifold_edges = counts.non_manifold_edges;
+    report.output_non_manifold_vertices = counts.non_manifold_vertices;
     Ok(Cleaned {
         mesh,
         normals,
@@ -376,4 +379,33 @@ fn finish(
         triangle_origin,
         report,
     })
+}
+
+/// What the report says about the clean mesh's topology.
+struct OutputCounts {
+    components: usize,
+    boundary_loops: usize,
+    non_manifold_edges: usize,
+    non_manifold_vertices: usize,
+}
+
+impl OutputCounts {
+    fn of(mesh: &Mesh) -> Self {
+        let topology = crate::topology::Topology::new(mesh.vertex_count(), mesh.triangles());
+        let (components, (boundary_loops, non_manifold_edges)) = rayon::join(
+            || topology.components().count(),
+            || {
+                (
+                    topology.boundary_loops().len(),
+                    topology.non_manifold_edges().len(),
+                )
+            },
+        );
+        Self {
+            components,
+            boundary_loops,
+            non_manifold_edges,
+            non_manifold_vertices: topology.non_manifold_vertices().len(),
+        }
+    }
 }
