@@ -142,22 +142,28 @@ impl Topology {
             || self.vertex_faces.renumbered(renumber_face, false),
             || self.edge_faces.renumbered(renumber_face, true),
         );
-        let edges = self
-            .edges
-            .iter()
-            .zip(&edge_id)
-            .filter(|&(_, &id)| id != u32::MAX)
-            .map(|(&e, _)| e)
-            .collect();
-        let kept_faces = || (0..self.triangles.len()).filter(|&f| keep[f]);
+        // Sized up front: collecting through a filter grows the vectors by doubling, and the
+        // reallocations showed in the profile of every removal.
+        let mut edges = Vec::with_capacity(edge_faces.len());
+        edges.extend(
+            self.edges
+                .iter()
+                .zip(&edge_id)
+                .filter(|&(_, &id)| id != u32::MAX)
+                .map(|(&e, _)| e),
+        );
+        let mut triangles = Vec::with_capacity(next as usize);
+        let mut face_edges = Vec::with_capacity(next as usize);
+        for (f, _) in keep.iter().enumerate().filter(|&(_, &k)| k) {
+            triangles.push(self.triangles[f]);
+            face_edges.push(self.face_edges[f].map(|e| edge_id[e as usize]));
+        }
         Self {
             vertex_count: self.vertex_count,
-            triangles: kept_faces().map(|f| self.triangles[f]).collect(),
+            triangles,
             edges,
             edge_faces,
-            face_edges: kept_faces()
-                .map(|f| self.face_edges[f].map(|e| edge_id[e as usize]))
-                .collect(),
+            face_edges,
             vertex_faces,
         }
     }
