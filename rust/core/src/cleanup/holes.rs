@@ -12,15 +12,17 @@
 //!    meets the surface with continuous tangent planes. Where the surface around the hole
 //!    turns back on itself (eyelids and lips rolling into their linings) that patch folds;
 //!    it is then faired as a membrane (Laplace equation, border fixed) instead. The sparse
-//!    systems are solved by faer's LU.
+//!    systems, written in their symmetric positive definite form, are solved by faer's
+//!    Cholesky factorisation.
 //!
 //! New vertices get UVs interpolated from the border: each is a centroid of three earlier
 //! vertices, and gets the mean of their UVs.
 
 use std::collections::{HashMap, HashSet};
 
+use faer::Side;
 use faer::prelude::*;
-use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{SparseColMat, Triplet};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
@@ -297,69 +299,203 @@ fn min_area_triangulation(
         return Some(vec![[ring[0], ring[1], ring[2]]]);
     }
     let points: Vec<Vec3> = ring.iter().map(|&v| positions[v as usize]).collect();
+    let axes = Axes::new(&points);
     let chord_ok = |i: usize, j: usize| {
         j == i + 1 || (i == 0 && j == n - 1) || !context.has_edge(ring[i], ring[j])
     };
-    // cost[i * n + j] for i < j; `below[j * n + i]` holds the same value, so that the inner
-    // loop over k reads both of its terms from consecutive memory.
-    let mut cost = vec![f32::INFINITY; n * n];
-    let mut below = vec![f32::INFINITY; n * n];
-    let mut split = vec![u32::MAX; n * n];
-    for i in 0..n - 1 {
-        cost[i * n + i + 1] = 0.0;
-        below[(i + 1) * n + i] = 0.0;
-    }
+    let mut table = Table::new(n);
     for gap in 2..n {
-        for i in 0..n - gap {
-            let j = i + gap;
-            if !chord_ok(i, j) {
+        // The stretches of one length depend only on shorter ones, so they are solved side
+        // by side when there are enough splits to share out: on a long border (a mouth)
+        // this loop is most of the hole's time, and the hole most of the step's.
+        let solve = |i: usize| chord_ok(i, i + gap).then(|| table.best_split(&axes, i, i + gap));
+        let starts = 0..n - gap;
+        let best: Vec<Option<Best>> = if starts.len() * gap >= PARALLEL_SPLITS {
+            starts.into_par_iter().map(solve).collect()
+        } else {
+            starts.map(solve).collect()
+        };
+        for (i, best) in best.into_iter().enumerate() {
+            if let Some(best) = best {
+                table.set(i, i + gap, best);
+            }
+        }
+    }
+    table.triangles(ring)
+}
+
+/// Splits per stretch length above which the triangulation shares the stretches out between
+/// threads (below it, handing them out costs more than it saves).
+const PARALLEL_SPLITS: usize = 20_000;
+
+/// The triangulation's table: `cost[i * n + j]` for i < j, with `below[j * n + i]` holding
+/// the same value so that the loop over splits k reads both of its terms, `cost[i][k]` and
+/// `cost[k][j]`, from consecutive memory; `split[i * n + j]` is the best k.
+struct Table {
+    n: usize,
+    cost: Vec<f32>,
+    below: Vec<f32>,
+    split: Vec<u32>,
+}
+
+impl Table {
+    fn new(n: usize) -> Self {
+        let mut table = Self {
+            n,
+            cost: vec![f32::INFINITY; n * n],
+            below: vec![f32::INFINITY; n * n],
+            split: vec![u32::MAX; n * n],
+        };
+        for i in 0..n - 1 {
+            table.cost[i * n + i + 1] = 0.0;
+            table.below[(i + 1) * n + i] = 0.0;
+        }
+        table
+    }
+
+    fn set(&mut self, i: usize, j: usize, best: Best) {
+        let n = self.n;
+        self.cost[i * n + j] = best.value;
+        self.below[j * n + i] = best.value;
+        self.split[i * n + j] = best.k;
+    }
+
+    /// The cheapest split k of the stretch from i to j: `cost[i][k] + cost[k][j]` plus the
+    /// area of triangle (i, k, j). Most of a large hole is nearly flat, where every split
+    /// costs about the same and no bound prunes them, so their values are computed a block
+    /// at a time.
+    fn best_split(&self, axes: &Axes, i: usize, j: usize) -> Best {
+        let n = self.n;
+        let a = axes.point(i);
+        let e = axes.point(j) - a;
+        let splits = i + 1..j;
+        let whole = splits.len() - splits.len() % SPLIT_BLOCK;
+        let left = &self.cost[i * n + splits.start..][..whole];
+        let right = &self.below[j * n + splits.start..][..whole];
+        let mut best = Best {
+            value: f32::INFINITY,
+            k: u32::MAX,
+        };
+        let blocks = blocks(left)
+            .zip(blocks(right))
+            .zip(axes.blocks(splits.start..splits.start + whole));
+        for (first, ((left, right), points)) in (splits.start..).step_by(SPLIT_BLOCK).zip(blocks) {
+            let values = block_values(left, right, points, a, e);
+            // The best only falls, so a block with nothing at or below it holds no winner.
+            if values.iter().fold(false, |any, &v| any | (v <= best.value)) {
+                for (k, v) in (first..).zip(values) {
+                    best.consider(k, v);
+                }
+            }
+        }
+        for k in splits.start + whole..j {
+            let area = 0.5 * (axes.point(k) - a).cross(e).length();
+            best.consider(k, self.cost[i * n + k] + self.cost[k * n + j] + area);
+        }
+        best
+    }
+
+    /// The triangles of the best triangulation, or `None` when every one repeats a mesh edge.
+    fn triangles(&self, ring: &[u32]) -> Option<Vec<[u32; 3]>> {
+        let n = self.n;
+        if !self.cost[n - 1].is_finite() {
+            return None;
+        }
+        let mut triangles = Vec::with_capacity(n - 2);
+        let mut stack = vec![(0usize, n - 1)];
+        while let Some((i, j)) = stack.pop() {
+            if j <= i + 1 {
                 continue;
             }
-            let (a, b) = (points[i], points[j]);
-            let area = |k: usize| 0.5 * (points[k] - a).cross(b - a).length();
-            let value = |k: usize| cost[i * n + k] + cost[k * n + j] + area(k);
-            // Start from the split that was best one vertex shorter: usually close to this
-            // one's best, it lets the loop skip most splits without their areas.
-            let (mut best, mut best_k) = match split[i * n + j - 1] {
-                k if (k as usize) > i && (k as usize) < j => (value(k as usize), k),
-                _ => (f32::INFINITY, u32::MAX),
-            };
-            let left = &cost[i * n + i + 1..i * n + j];
-            let right = &below[j * n + i + 1..j * n + j];
-            for (k, (&l, &r)) in (i + 1..j).zip(left.iter().zip(right)) {
-                // Areas are never negative, so a split already dearer than the best cannot
-                // win and its triangle's area is not needed. Ties go to the smaller k.
-                let c = l + r;
-                let k = k as u32;
-                if c > best || (c == best && k >= best_k) {
-                    continue;
-                }
-                let v = c + area(k as usize);
-                if v < best || (v == best && k < best_k) {
-                    best = v;
-                    best_k = k;
-                }
-            }
-            cost[i * n + j] = best;
-            below[j * n + i] = best;
-            split[i * n + j] = best_k;
+            let k = self.split[i * n + j] as usize;
+            triangles.push([ring[i], ring[k], ring[j]]);
+            stack.push((i, k));
+            stack.push((k, j));
+        }
+        Some(triangles)
+    }
+}
+
+/// The cheapest split of a stretch of border so far.
+struct Best {
+    value: f32,
+    k: u32,
+}
+
+impl Best {
+    /// Takes split `k` of value `v` if it is cheaper; ties go to the smaller k.
+    fn consider(&mut self, k: usize, v: f32) {
+        let k = k as u32;
+        if v < self.value || (v == self.value && k < self.k) {
+            self.value = v;
+            self.k = k;
         }
     }
-    if !cost[n - 1].is_finite() {
-        return None;
-    }
-    let mut triangles = Vec::with_capacity(n - 2);
-    let mut stack = vec![(0usize, n - 1)];
-    while let Some((i, j)) = stack.pop() {
-        if j <= i + 1 {
-            continue;
+}
+
+/// Splits of the triangulation's inner loop computed side by side (two SSE registers).
+const SPLIT_BLOCK: usize = 8;
+
+type Block<'a> = &'a [f32; SPLIT_BLOCK];
+
+/// `values` (a whole number of blocks long) block by block.
+fn blocks(values: &[f32]) -> impl Iterator<Item = Block<'_>> {
+    values
+        .chunks_exact(SPLIT_BLOCK)
+        .map(|block| block.try_into().expect("chunks_exact gives whole blocks"))
+}
+
+/// The border's points one array per axis, so that consecutive splits are consecutive lanes.
+struct Axes {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+}
+
+impl Axes {
+    fn new(points: &[Vec3]) -> Self {
+        Self {
+            x: points.iter().map(|p| p.x).collect(),
+            y: points.iter().map(|p| p.y).collect(),
+            z: points.iter().map(|p| p.z).collect(),
         }
-        let k = split[i * n + j] as usize;
-        triangles.push([ring[i], ring[k], ring[j]]);
-        stack.push((i, k));
-        stack.push((k, j));
     }
-    Some(triangles)
+
+    fn point(&self, k: usize) -> Vec3 {
+        Vec3::new(self.x[k], self.y[k], self.z[k])
+    }
+
+    /// The points of `ks` (a whole number of blocks), block by block and axis by axis.
+    fn blocks(
+        &self,
+        ks: std::ops::Range<usize>,
+    ) -> impl Iterator<Item = (Block<'_>, Block<'_>, Block<'_>)> {
+        blocks(&self.x[ks.clone()])
+            .zip(blocks(&self.y[ks.clone()]))
+            .zip(blocks(&self.z[ks]))
+            .map(|((x, y), z)| (x, y, z))
+    }
+}
+
+/// `left[k] + right[k] + area(a, p_k, a + e)` for a block of splits: the arithmetic of
+/// `0.5 * (p - a).cross(e).length()` in glam, operation for operation, so that the values are
+/// the scalar loop's to the bit, written over fixed-size arrays so that it compiles to vector
+/// instructions.
+fn block_values(
+    left: Block,
+    right: Block,
+    (x, y, z): (Block, Block, Block),
+    a: Vec3,
+    e: Vec3,
+) -> [f32; SPLIT_BLOCK] {
+    std::array::from_fn(|k| {
+        let (dx, dy, dz) = (x[k] - a.x, y[k] - a.y, z[k] - a.z);
+        let cx = dy * e.z - e.y * dz;
+        let cy = dz * e.x - e.z * dx;
+        let cz = dx * e.y - e.x * dy;
+        let area = 0.5 * ((cx * cx) + (cy * cy) + (cz * cz)).sqrt();
+        left[k] + right[k] + area
+    })
 }
 
 /// Liepa's refinement: a triangle is split at its centroid when the centroid is farther
@@ -481,6 +617,13 @@ fn interior_edges(
 /// Weights are cotangents, recomputed from the last solution a few times: uniform
 /// ("umbrella") weights make the patch sag wherever its edges are shorter or longer than
 /// the mesh's, and the first patch is flat, so its own cotangents are only a start.
+///
+/// The normalised Laplacian is `L = D^-1 K`, with `K` the symmetric matrix of cotangent
+/// weights and `D` their sums. Each equation is multiplied by its vertex's sum: `L L x = 0`
+/// becomes `K D^-1 K x = 0` and `L x = 0` becomes `-K x = 0`, the same solutions, but over
+/// the new vertices both systems are symmetric positive definite (the weights are positive),
+/// so a sparse Cholesky factorisation solves them, at about a third of the cost of the LU the
+/// unscaled systems needed.
 fn fair(
     mesh_triangles: &[[u32; 3]],
     context: &Context,
@@ -517,9 +660,9 @@ fn fair(
             .map(|&f| mesh_triangles[f as usize]);
         around[n + i].extend(mesh_faces);
     }
-    let mut symbolic: Option<SymbolicLu<usize>> = None;
+    let mut symbolic: Option<SymbolicLlt<usize>> = None;
     for _ in 0..ROUNDS {
-        let rows: Vec<Vec<(u32, f64)>> = around
+        let rows: Vec<LaplacianRow> = around
             .iter()
             .enumerate()
             .map(|(i, faces)| laplacian_row(|v| patch.position(v), vertex_of(i), faces))
@@ -534,26 +677,29 @@ fn fair(
                 None => coefficients.push((z, c)),
             };
             match fairing {
-                // (L L x)_u = sum over w of L_uw * L(x)_w.
+                // (K D^-1 K x)_u = sum over w of K_uw * K(x)_w / D_w.
                 Fairing::Smooth => {
-                    for &(w, luw) in laplacian {
+                    for &(w, kuw) in &laplacian.weights {
                         let next =
                             &rows[row_of(w).expect("a neighbour of a new vertex is in the patch")];
-                        for &(z, lwz) in next {
-                            add(z, luw * lwz);
+                        let scale = kuw / next.total;
+                        for &(z, kwz) in &next.weights {
+                            add(z, scale * kwz);
                         }
                     }
                 }
-                // L(x)_u = 0: the patch meets the border, not the ring around it.
+                // -K(x)_u = 0: the patch meets the border, not the ring around it.
                 Fairing::Membrane => {
-                    for &(z, luz) in laplacian {
-                        add(z, luz);
+                    for &(z, kuz) in &laplacian.weights {
+                        add(z, -kuz);
                     }
                 }
             }
             for &(z, c) in &coefficients {
                 match unknown(z) {
-                    Some(col) => triplets.push(Triplet::new(row, col, c)),
+                    // The factorisation reads the lower triangle only.
+                    Some(col) if col <= row => triplets.push(Triplet::new(row, col, c)),
+                    Some(_) => {}
                     None => {
                         let q = patch.position(z).as_dvec3();
                         for axis in 0..3 {
@@ -565,18 +711,19 @@ fn fair(
         }
         let matrix = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
             .map_err(|e| format!("the fairing system could not be built ({e:?})"))?;
-        // Every round has the same pattern (the patch's triangles do not change, and no
-        // weight is zero), so the ordering and symbolic factorisation are done once.
+        // Every round has the same pattern (the patch's triangles do not change, and every
+        // coefficient is kept, even one that happens to vanish), so the ordering and symbolic
+        // factorisation are done once.
         let symbolic = match &symbolic {
             Some(symbolic) => symbolic,
             None => symbolic.insert(
-                SymbolicLu::try_new(matrix.symbolic())
+                SymbolicLlt::try_new(matrix.symbolic(), Side::Lower)
                     .map_err(|e| format!("the fairing system could not be ordered ({e:?})"))?,
             ),
         };
-        let lu = Lu::try_new_with_symbolic(symbolic.clone(), matrix.as_ref())
-            .map_err(|e| format!("the fairing system is singular ({e:?})"))?;
-        let solution = lu.solve(&rhs);
+        let llt = Llt::try_new_with_symbolic(symbolic.clone(), matrix.as_ref(), Side::Lower)
+            .map_err(|e| format!("the fairing system is not positive definite ({e:?})"))?;
+        let solution = llt.solve(&rhs);
         for (i, added) in patch.added.iter_mut().enumerate() {
             let q = Vec3::new(
                 solution[(i, 0)] as f32,
@@ -592,10 +739,18 @@ fn fair(
     Ok(())
 }
 
-/// Row `w` of the normalised cotangent Laplacian, `L(x)_w = sum_z c_wz (x_z - x_w) / sum_z
-/// c_wz`, from the triangles around `w`. Cotangents of obtuse angles are negative and would
-/// let the system lose its diagonal dominance; they are clamped to a small positive weight.
-fn laplacian_row(position: impl Fn(u32) -> Vec3, w: u32, faces: &[[u32; 3]]) -> Vec<(u32, f64)> {
+/// Row `w` of the cotangent Laplacian before normalisation: `K(x)_w = sum_z c_wz (x_z -
+/// x_w)`, as the weights `c_wz` and `-total` at `w` itself, and `total = sum_z c_wz`, what
+/// the normalised Laplacian divides it by.
+struct LaplacianRow {
+    weights: Vec<(u32, f64)>,
+    total: f64,
+}
+
+/// Row `w` of the cotangent Laplacian, from the triangles around `w`. Cotangents of obtuse
+/// angles are negative and would let the system lose its diagonal dominance (and its
+/// definiteness); they are clamped to a small positive weight.
+fn laplacian_row(position: impl Fn(u32) -> Vec3, w: u32, faces: &[[u32; 3]]) -> LaplacianRow {
     const MIN_WEIGHT: f64 = 0.05;
     let p = |v: u32| position(v).as_dvec3();
     let mut weights: Vec<(u32, f64)> = Vec::new();
@@ -618,9 +773,8 @@ fn laplacian_row(position: impl Fn(u32) -> Vec3, w: u32, faces: &[[u32; 3]]) -> 
         *c = c.max(MIN_WEIGHT);
     }
     let total: f64 = weights.iter().map(|(_, c)| c).sum();
-    let mut row: Vec<(u32, f64)> = weights.into_iter().map(|(z, c)| (z, c / total)).collect();
-    row.push((w, -1.0));
-    row
+    weights.push((w, -total));
+    LaplacianRow { weights, total }
 }
 
 /// Largest angle between the normals of two patch triangles that share an edge.
