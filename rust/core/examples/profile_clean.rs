@@ -44,7 +44,7 @@ fn main() {
     step("duplicates", &mut work, Some(keep));
     let keep = components::largest(&work).1;
     step("components", &mut work, Some(keep));
-    let keep = nonmanifold_edges::resolve(&mut work).1;
+    let keep = nonmanifold_edges::resolve(&work).1;
     step("non-manifold edges", &mut work, Some(keep));
     let keep = nonmanifold_vertices::resolve(&work, &options).1;
     step("non-manifold vertices", &mut work, Some(keep));

@@ -179,6 +179,8 @@ fn solve(m: &mut [[f64; 5]; 5], rhs: &mut [f64; 5], n: usize) -> Option<[f64; 5]
         rhs.swap(col, pivot);
         for row in col + 1..n {
             let factor = m[row][col] / m[col][col];
+            // Two rows at once, so by index.
+            #[allow(clippy::needless_range_loop)]
             for k in col..n {
                 m[row][k] -= factor * m[col][k];
             }

@@ -170,7 +170,7 @@ impl Default for AlignParams {
             max_iterations: 100,
             tolerance: 1e-3,
             acceptable_rms: 0.045,
-            seed: 0x5eed_f1d,
+            seed: 0x05ee_df1d,
         }
     }
 }
@@ -296,6 +296,8 @@ impl Normalisation {
             .sum::<f64>()
             / n;
         let radius = spread.sqrt();
+        // Written so that a NaN radius fails too.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
         if !(radius > 1e-30 * centre.length().max(1.0)) {
             return Err(AlignError::NoExtent { what });
         }
@@ -459,6 +461,8 @@ impl AlignParams {
         if self.search_iterations == 0 || self.max_iterations == 0 {
             return bad("the iteration counts", "at least 1", 0.0);
         }
+        // Written so that NaN fails too.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
         if !(self.tolerance > 0.0) || !(self.acceptable_rms > 0.0) {
             return bad(
                 "tolerance and acceptable_rms",

@@ -294,7 +294,7 @@ pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupEr
     removed(&mut work, "duplicate and degenerate triangles", found, keep)?;
     let (found, keep) = components::largest(&work);
     removed(&mut work, "small components", found, keep)?;
-    let (found, keep) = nonmanifold_edges::resolve(&mut work);
+    let (found, keep) = nonmanifold_edges::resolve(&work);
     removed(&mut work, "non-manifold edges", found, keep)?;
     let (found, keep) = nonmanifold_vertices::resolve(&work, options);
     removed(&mut work, "non-manifold vertices", found, keep)?;

@@ -70,7 +70,7 @@ pub fn find(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
         let spikes: Vec<usize> = members
             .into_par_iter()
             .filter(|&t| {
-                let predicted = predicted_normal(work, &topology, &ring, &keep, t, cos_max);
+                let predicted = predicted_normal(work, topology, &ring, &keep, t, cos_max);
                 predicted != Vec3::ZERO && work.unit_normal(t).dot(predicted) < cos_max
             })
             .collect();

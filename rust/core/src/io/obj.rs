@@ -90,7 +90,7 @@ fn logical_lines(text: &[u8]) -> impl Iterator<Item = (usize, std::borrow::Cow<'
             return Some((i + 1, std::borrow::Cow::Borrowed(first)));
         }
         let mut joined = first[..first.len() - 1].to_vec();
-        while let Some((_, next)) = lines.next() {
+        for (_, next) in lines.by_ref() {
             let next = next.strip_suffix(b"\r").unwrap_or(next);
             joined.push(b' ');
             match next.strip_suffix(b"\\") {
