@@ -31,6 +31,7 @@ What each layer is handed, and what fidmark says (x: refused with the message; o
     two faces only                x      x    x   x        x         alignment needs at least 16
     1,000,000 separate triangles  x      x    x   x        x         1000000 separate pieces
     not a face (a sphere)         x      x    x   x        x         does not look like a face
+    moved 10^7 edges off origin   x      x    x   x        x         lies far from the origin
     a face 1000x too big          ok     ok   ok  ok       ok        (same markers, 1000x)
 
     arrays (Python only)          wrong dtypes and shapes of every argument, one by one
@@ -209,6 +210,13 @@ def uv_sphere(segments: int = 8) -> Arrays:
     return Arrays.of(positions, faces)
 
 
+def far_from_origin() -> Arrays:
+    """The bumpy grid (edges about 0.034) moved 3 x 10^5 off, where 32-bit floats are 0.031
+    apart: its shape is rounded away before fidmark sees it, as a georeferenced scan's is."""
+    positions, triangles = bumpy_grid(30)
+    return Arrays.of_triangles(positions + 3e5, triangles)
+
+
 # --- scans ----------------------------------------------------------------------------------
 
 
@@ -299,6 +307,9 @@ SCAN_CASES = [
                        r"largest, which has 3 vertices"),
              file_format="ply", large=True),
     ScanCase("sphere", uv_sphere, "estimate", _estimate(r"this does not look like a face")),
+    ScanCase("far-from-origin", far_from_origin, "estimate",
+             _estimate(r"cleanup failed: the scan lies far from the origin: its coordinates "
+                       r"reach 3.*e5, where 32-bit floats are .* apart")),
 ]
 
 SCANS = {case.id: case for case in SCAN_CASES}

@@ -183,8 +183,69 @@ pub enum CleanupError {
     )]
     NothingLeft { step: &'static str },
 
+    #[error(
+        "the scan lies far from the origin: its coordinates reach {reach:.2e}, where 32-bit \
+         floats are {step:.1e} apart, {share:.0}% of its typical edge length ({edge:.1e}), so \
+         its shape is rounded away; move it to the origin and export it again (in Blender: \
+         Object > Set Origin > Origin to Geometry)"
+    )]
+    FarFromOrigin {
+        reach: f32,
+        step: f32,
+        edge: f32,
+        share: f32,
+    },
+
     #[error("the cleaned mesh is invalid ({0}); this is a bug in fidmark, please report it")]
     Internal(MeshError),
+}
+
+/// Refuses a scan whose coordinates lie so far from the origin that 32-bit floats round
+/// them to steps of a good share of its edges. Such a scan (a georeferenced one, or one
+/// moved kilometres off in its own units) has lost its shape before fidmark sees it, and
+/// every step would then fail in its own misleading way ("nothing is left after spike
+/// triangles", "does not look like a face").
+fn check_precision(mesh: &Mesh) -> Result<(), CleanupError> {
+    let reach = mesh
+        .positions()
+        .iter()
+        .map(|p| p.abs().max_element())
+        .fold(0.0f32, f32::max);
+    // The spacing of floats just below `reach` is at most this.
+    let step = reach * f32::EPSILON;
+    let Some(edge) = median_edge_length(mesh) else {
+        return Ok(());
+    };
+    if step > MAX_ROUNDING_SHARE * edge {
+        return Err(CleanupError::FarFromOrigin {
+            reach,
+            step,
+            edge,
+            share: 100.0 * step / edge,
+        });
+    }
+    Ok(())
+}
+
+/// See [`check_precision`]. A scan whose float spacing is 8% of its edges still gives the
+/// same markers (the ICT scan moved 10^4 times its size off); at 80% it fails.
+const MAX_ROUNDING_SHARE: f32 = 0.2;
+
+/// The median length of the triangles' first edges (None when it is zero: degenerate
+/// meshes are left to the steps that remove them).
+fn median_edge_length(mesh: &Mesh) -> Option<f32> {
+    let positions = mesh.positions();
+    let mut lengths: Vec<f32> = mesh
+        .triangles()
+        .iter()
+        .map(|&[a, b, _]| positions[a as usize].distance(positions[b as usize]))
+        .collect();
+    if lengths.is_empty() {
+        return None;
+    }
+    let middle = lengths.len() / 2;
+    let (_, &mut median, _) = lengths.select_nth_unstable_by(middle, f32::total_cmp);
+    (median > 0.0).then_some(median)
 }
 
 /// What one step found and removed.
@@ -261,6 +322,7 @@ pub struct Cleaned {
 /// Runs every cleanup step on a scan.
 pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupError> {
     options.check()?;
+    check_precision(mesh)?;
     let mut work = Work::from_mesh(mesh);
     let mut report = CleanupReport {
         input_vertices: mesh.vertex_count(),

@@ -811,6 +811,24 @@ fn a_soup_of_degenerate_triangles_is_an_error_not_a_panic() {
     assert!(matches!(err, CleanupError::NothingLeft { .. }), "{err}");
 }
 
+#[test]
+fn a_scan_far_from_the_origin_is_refused_by_name_until_it_is_only_far() {
+    let moved = |offset: f32| {
+        let mut scan = grid(30);
+        scan.positions
+            .iter_mut()
+            .for_each(|p| *p += Vec3::splat(offset));
+        scan.mesh()
+    };
+    // Unit edges: 10^4 off, floats are about 0.001 apart, and the grid cleans as it would at
+    // the origin; 10^7 off, they are 1 apart, and it is refused with the reason.
+    let near = clean(&moved(1e4), &CleanupOptions::default()).expect("cleans");
+    assert_eq!(near.mesh.triangle_count(), grid(30).triangles.len());
+    let err = clean(&moved(1e7), &CleanupOptions::default()).unwrap_err();
+    assert!(matches!(err, CleanupError::FarFromOrigin { .. }), "{err}");
+    assert!(err.to_string().contains("far from the origin"), "{err}");
+}
+
 // ---------------------------------------------------------------- all at once, real scans
 
 #[test]
