@@ -82,25 +82,32 @@ def found_fiducials(result, to_template) -> dict:
 def template_self_errors(scans: int) -> dict:
     """Fiducial name -> (scans, 3) found minus the template's own, template mm."""
     template = fidmark.Template.builtin()
-    positions = np.asarray(template.mesh.positions, float)
+    head = to_scanner(template.mesh.positions)
     triangles = np.asarray(template.mesh.triangles).astype(np.int64)
-    # Template space (m, Z up, face toward -Y) <-> the scanner's (cm, Y up, face toward +Z).
-    head = np.stack([positions[:, 0], positions[:, 2], -positions[:, 1]], axis=1) * 100.0
-    to_template = lambda q: np.stack([q[:, 0], -q[:, 2], q[:, 1]], axis=1) * 10.0  # noqa: E731
     own = {f["name"]: np.array(f["position"]) * 1000.0 for f in template.fiducials}
     ibug = next(s for s in template.marker_sets if s["name"] == "ibug68")["markers"]
-    landmarks = np.array([m["position"] for m in ibug]) * 100.0
-    landmarks = np.stack([landmarks[:, 0], landmarks[:, 2], -landmarks[:, 1]], axis=1)
+    landmarks = to_scanner([m["position"] for m in ibug])
     errors: dict = {}
     for seed in range(scans):
         rng = np.random.default_rng([seed, 1])
         side = 1.0 if seed % 2 == 0 else -1.0
         scanned, faces, _, _ = synth.resample(head, triangles, landmarks, side, synth.Scanner(), rng)
         result = fidmark.estimate(scanned.astype(np.float32), faces.astype(np.int32), markers="ibug68")
-        for name, p in found_fiducials(result, to_template).items():
+        for name, p in found_fiducials(result, scanner_to_template_mm).items():
             errors.setdefault(name, []).append(p - own[name])
         print(f"  template scan {seed}", file=sys.stderr, flush=True)
     return {name: np.array(e) for name, e in errors.items()}
+
+
+# Template space (m, Z up, face toward -Y) and the virtual scanner's (cm, Y up, face toward +Z).
+def to_scanner(points) -> np.ndarray:
+    p = np.asarray(points, float)
+    return np.stack([p[:, 0], p[:, 2], -p[:, 1]], axis=1) * 100.0
+
+
+def scanner_to_template_mm(points) -> np.ndarray:
+    q = np.asarray(points, float)
+    return np.stack([q[:, 0], -q[:, 2], q[:, 1]], axis=1) * 10.0
 
 
 def bias_row(label: str, errors: np.ndarray) -> str:

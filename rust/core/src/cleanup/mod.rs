@@ -203,17 +203,19 @@ pub enum CleanupError {
 /// Refuses a scan whose coordinates lie so far from the origin that 32-bit floats round
 /// them to steps of a good share of its edges. Such a scan (a georeferenced one, or one
 /// moved kilometres off in its own units) has lost its shape before fidmark sees it, and
-/// every step would then fail in its own misleading way ("nothing is left after spike
-/// triangles", "does not look like a face").
-fn check_precision(mesh: &Mesh) -> Result<(), CleanupError> {
-    let reach = mesh
-        .positions()
+/// every later step would fail in its own misleading way ("nothing is left after spike
+/// triangles", "does not look like a face"). It is judged on the piece the cleanup keeps:
+/// a stray vertex or island far off costs the scan nothing, since it is dropped anyway.
+fn check_precision(work: &Work) -> Result<(), CleanupError> {
+    let reach = work
+        .triangles
         .iter()
-        .map(|p| p.abs().max_element())
+        .flatten()
+        .map(|&v| work.positions[v as usize].abs().max_element())
         .fold(0.0f32, f32::max);
     // The spacing of floats just below `reach` is at most this.
     let step = reach * f32::EPSILON;
-    let Some(edge) = median_edge_length(mesh) else {
+    let Some(edge) = median_edge_length(work) else {
         return Ok(());
     };
     if step > MAX_ROUNDING_SHARE * edge {
@@ -233,10 +235,10 @@ const MAX_ROUNDING_SHARE: f32 = 0.2;
 
 /// The median length of the triangles' first edges (None when it is zero: degenerate
 /// meshes are left to the steps that remove them).
-fn median_edge_length(mesh: &Mesh) -> Option<f32> {
-    let positions = mesh.positions();
-    let mut lengths: Vec<f32> = mesh
-        .triangles()
+fn median_edge_length(work: &Work) -> Option<f32> {
+    let positions = &work.positions;
+    let mut lengths: Vec<f32> = work
+        .triangles
         .iter()
         .map(|&[a, b, _]| positions[a as usize].distance(positions[b as usize]))
         .collect();
@@ -322,7 +324,6 @@ pub struct Cleaned {
 /// Runs every cleanup step on a scan.
 pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupError> {
     options.check()?;
-    check_precision(mesh)?;
     let mut work = Work::from_mesh(mesh);
     let mut report = CleanupReport {
         input_vertices: mesh.vertex_count(),
@@ -356,6 +357,7 @@ pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupEr
     removed(&mut work, "duplicate and degenerate triangles", found, keep)?;
     let (found, keep) = components::largest(&work);
     removed(&mut work, "small components", found, keep)?;
+    check_precision(&work)?;
     let (found, keep) = nonmanifold_edges::resolve(&work);
     removed(&mut work, "non-manifold edges", found, keep)?;
     let (found, keep) = nonmanifold_vertices::resolve(&work, options);

@@ -829,6 +829,18 @@ fn a_scan_far_from_the_origin_is_refused_by_name_until_it_is_only_far() {
     assert!(err.to_string().contains("far from the origin"), "{err}");
 }
 
+#[test]
+fn a_stray_island_far_from_the_origin_does_not_refuse_the_scan() {
+    // Judged on the piece kept: the far-off triangle is dropped as a small component.
+    let mut scan = grid(30);
+    let far = Vec3::splat(1e7);
+    let corners = [far, far + Vec3::X, far + Vec3::Y].map(|p| scan.add_vertex(p));
+    scan.inject(corners);
+    let outcome = run(&scan, &CleanupOptions::default());
+    assert_eq!(outcome.injected_removed, 1);
+    assert_eq!(outcome.true_lost, 0);
+}
+
 // ---------------------------------------------------------------- all at once, real scans
 
 #[test]
