@@ -14,8 +14,9 @@
 //! 3. Trimmed ICP ([`tricp`], Chetverikov et al. 2002) from the winner to convergence, with
 //!    Besl and McKay's extrapolation of steps that keep pointing the same way, stopping when
 //!    the objective stops improving. Each step solves Horn's closed form with the symmetric
-//!    scale ([`horn`]). A face unlike the template has several minima a few degrees apart, so
-//!    starts turned a few degrees off the result are tried too and the best minimum kept
+//!    scale ([`horn`]). A face unlike the template, or cut short, has several minima close
+//!    together along the directions where it can slide over the template, so starts moved
+//!    along those directions (and along scale) are tried too and the best minimum kept
 //!    (`search::polish`): then every starting pose ends in the same one. When a clearly
 //!    different finalist fits nearly as well, it is finished the same way and the two are
 //!    compared on the whole sample.

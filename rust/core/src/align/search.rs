@@ -72,26 +72,40 @@ pub struct AlignTimings {
     pub assess: Duration,
 }
 
-/// `count` points of `points` in a deterministic pseudo-random order (all of them, shuffled,
-/// when there are fewer). Every prefix of the result is itself an unbiased subsample, so the
+/// SplitMix64's finaliser: a well-mixed 64-bit hash of `z`.
+fn mix(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// `count` points of `points` (all of them when there are fewer) in a deterministic
+/// pseudo-random order: the points whose indices hash (with `seed`) to the smallest keys, in
+/// increasing key order. Every prefix of the result is itself an unbiased subsample, so the
 /// search's small samples and the final large one are nested.
 ///
-/// Hand-written (a partial Fisher-Yates shuffle driven by SplitMix64) because it is a dozen
-/// lines and keeps results identical on every platform without a random-number crate.
+/// By index, so that the same scan in any pose, scale or unit gets the same sample and its
+/// alignments compare exactly. By a key of each index alone, not a shuffle of all of them, so
+/// that a point keeps its place when others are added after it: the cleanup's hole filling
+/// appends its vertices, and on the ICT head a re-rounded copy (scaled by 1000, or with 1e-7
+/// relative noise) cleans to a few vertices more. A partial Fisher-Yates shuffle, whose every
+/// swap depends on the point count, reshuffled the whole sample then, and moved the pose by
+/// 0.3 degrees.
+///
+/// Hand-written (SplitMix64 and a selection) because it is a dozen lines and keeps results
+/// identical on every platform without a random-number crate.
 pub(crate) fn subsample(points: &[Vec3], count: usize, seed: u64) -> Vec<Vec3> {
-    let mut order: Vec<u32> = (0..points.len() as u32).collect();
-    let mut state = seed;
-    let take = count.min(points.len());
-    for i in 0..take {
-        state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        let j = i + (z % (points.len() - i) as u64) as usize;
-        order.swap(i, j);
+    let start = mix(seed);
+    let mut keyed: Vec<(u64, u32)> = (0..points.len() as u32)
+        .map(|i| (mix(start ^ u64::from(i)), i))
+        .collect();
+    let take = count.min(keyed.len());
+    if take < keyed.len() {
+        keyed.select_nth_unstable(take);
+        keyed.truncate(take);
     }
-    order[..take].iter().map(|&i| points[i as usize]).collect()
+    keyed.sort_unstable();
+    keyed.iter().map(|&(_, i)| points[i as usize]).collect()
 }
 
 /// Unit directions of an icosphere: the icosahedron's 12 vertices, each level splitting every
@@ -476,8 +490,6 @@ pub(crate) fn find_pose(sample: &[Vec3], target: &AlignTarget, params: &AlignPar
     }
 }
 
-/// Turns tried around the converged winner, in degrees, to hop out of a shallow local minimum.
-const POLISH_DEGREES: [f64; 2] = [4.0, 8.0];
 /// Hops tried at most, each from the best pose so far.
 const POLISH_ROUNDS: usize = 2;
 /// Iterations a hop gets to show that it leads somewhere better. Fifteen left a hop short of
@@ -485,14 +497,32 @@ const POLISH_ROUNDS: usize = 2;
 /// that landed from 187 to 195 of 200 and the hair ones from 195 to 199, for about 90 ms more
 /// on a 100k-point scan.
 const POLISH_ITERATIONS: usize = 30;
+/// Iterations every hop gets before all but the `HOPS_CONTINUED` most promising are dropped.
+/// Running all 20 hops the whole way took the polish from 265 to 530 ms on a 100k-point
+/// scan; 12 and 6 take 275 ms and land as many ICT scenario poses (clean, 30% cut, hair:
+/// 200, 198, 200 of 200), where 8 and 6 lost three clean ones (a hop to a better minimum
+/// 8 degrees off still looked worse than the others after 8 iterations).
+const HOP_TRIAL_ITERATIONS: usize = 12;
+const HOPS_CONTINUED: usize = 6;
 /// A better hop closer than this to the best pose is the same minimum, further converged.
 const SAME_MINIMUM_DEGREES: f64 = 1.0;
+/// The pose changes the fit constrains least that a hop follows, and how far along each
+/// (both ways), in the normalised frames' units: radians of turn, RMS radii of shift, and
+/// natural log of scale, so that 0.2 is about 11 degrees, or a fifth of the face's radius.
+const SLIDING_DIRECTIONS: usize = 4;
+const SLIDING_STEPS: [f64; 2] = [0.1, 0.2];
+/// Relative scale changes (both ways, about the template region's centre) tried as hops too:
+/// a cut face can fit nearly as well a few percent larger or smaller, and a hop along scale
+/// alone finds that minimum where the mixed sliding directions do not.
+const SCALE_STEPS: [f64; 2] = [0.03, 0.06];
+/// Without template normals (a point-only target), turns about the template axes, in degrees.
+const TURN_DEGREES: [f64; 2] = [4.0, 8.0];
 
-/// Where the trimmed objective has several minima a few degrees apart, the one Trimmed ICP
-/// settles in is not always the best. From the converged winner, starts turned a few degrees
-/// about each axis are converged too and the best objective kept, until no turn finds a
-/// better minimum. (On ICT actors a turn still improved the objective, by 1 to 13%, in a
-/// third of the runs.)
+/// Where the trimmed objective has several minima close together, the one Trimmed ICP settles
+/// in is not always the best. From the converged winner, hops along the directions where the
+/// fit is loosest ([`sliding_hops`]) and along scale are converged too and the best objective
+/// kept, until no hop finds a better minimum. (On ICT actors a hop still improved the
+/// objective, by 1 to 13%, in a third of the runs.)
 fn polish(
     points: &[Vec3],
     target: &AlignTarget,
@@ -501,27 +531,32 @@ fn polish(
 ) -> (IcpState, usize) {
     let mut tried_starts = 0;
     for _ in 0..POLISH_ROUNDS {
-        let starts: Vec<Similarity> = POLISH_DEGREES
-            .iter()
-            .flat_map(|d| neighbourhood(&best, d.to_radians()).skip(1))
-            .collect();
+        let starts = hops(points, target, &best);
         tried_starts += starts.len();
-        let tried = starts
+        let run = |start: Similarity, iterations: usize| {
+            trimmed_icp(
+                points,
+                target,
+                start,
+                params.overlap,
+                Pairing::Exact,
+                iterations.min(params.max_iterations),
+                params.tolerance,
+                true,
+            )
+        };
+        // Every hop a few iterations, the most promising to the full count.
+        let mut trials: Vec<IcpState> = starts
             .par_iter()
-            .map(|&start| {
-                trimmed_icp(
-                    points,
-                    target,
-                    start,
-                    params.overlap,
-                    Pairing::Exact,
-                    POLISH_ITERATIONS.min(params.max_iterations),
-                    params.tolerance,
-                    true,
-                )
-            })
+            .map(|&start| run(start, HOP_TRIAL_ITERATIONS))
+            .collect();
+        trials.sort_by(|a, b| a.objective.total_cmp(&b.objective));
+        trials.truncate(HOPS_CONTINUED);
+        let tried = trials
+            .par_iter()
+            .map(|trial| run(trial.transform, POLISH_ITERATIONS - HOP_TRIAL_ITERATIONS))
             .min_by(|a, b| a.objective.total_cmp(&b.objective))
-            .expect("there are turns to try");
+            .expect("there are hops to try");
         // A hop part of the way down is no better than where it is heading, so beating the
         // converged best already means a better minimum.
         if tried.objective >= best.objective * (1.0 - 1e-4) {
@@ -536,6 +571,104 @@ fn polish(
         }
     }
     (best, tried_starts)
+}
+
+/// The starts the polish converges from `state`: sliding hops (turns about the template axes
+/// when the target has no normals), and scale hops.
+fn hops(points: &[Vec3], target: &AlignTarget, state: &IcpState) -> Vec<Similarity> {
+    let mut hops = sliding_hops(points, target, state).unwrap_or_else(|| {
+        TURN_DEGREES
+            .iter()
+            .flat_map(|d| neighbourhood(state, d.to_radians()).skip(1))
+            .collect()
+    });
+    let t = state.transform;
+    hops.extend(
+        SCALE_STEPS
+            .iter()
+            .flat_map(|step| [1.0 + step, 1.0 / (1.0 + step)])
+            .map(|k| Similarity::new(t.rotation, t.scale * k, t.translation * k)),
+    );
+    hops
+}
+
+/// A small change of pose about the aligned scan's centre `c`: turn by the rotation vector
+/// `turn`, shift by `shift`, scale by `exp(log_scale)`. A scan point now at `q` moves by
+/// about `turn x (q - c) + shift + log_scale (q - c)`: seven parameters, one row of the
+/// point-to-plane Jacobian per kept pair.
+type Motion = [f64; 7];
+
+/// Hops along the pose changes that the kept pairs constrain least.
+///
+/// A face cut short, or unlike the template, can slide along itself: turned a few degrees
+/// and shifted a centimetre so that a different part of it lies on the template, at nearly
+/// the same residual. Other minima lie along those valleys, and turns about fixed axes
+/// through the template's centre miss them (a 30%-cut ICT actor's right pose was 11 degrees
+/// of pitch and 2 cm down from the wrong minimum its searches stopped in, out of reach of
+/// turns of 4 to 24 degrees). The valleys are the eigenvectors of smallest eigenvalue of the
+/// point-to-plane Gauss-Newton matrix `sum J^T J` over the kept pairs (`J = n . d(q)/d(motion)`,
+/// with `n` the template normal at the pair): the motions that move points along the
+/// surface rather than off it. On the ICT scenario tests, hops along the four softest
+/// directions, with the scale hops, took the 30%-cut poses that land from 188 to 198 of 200
+/// (and the clean ones from 199 to 200). With the earlier shuffled sample, where the same
+/// hops landed 200, turns of 4 and 8 degrees about the axes plus the scale hops landed 192,
+/// and turns of 8 and 12 degrees 195 at 60% more polish time.
+///
+/// `None` when the target has no normals (a point-only target) or the matrix has no
+/// eigenvectors.
+fn sliding_hops(
+    points: &[Vec3],
+    target: &AlignTarget,
+    state: &IcpState,
+) -> Option<Vec<Similarity>> {
+    if target.normals.is_empty() {
+        return None;
+    }
+    let t = state.transform;
+    let centre = t.translation;
+    let mut rows: Vec<(f32, Motion)> = points
+        .iter()
+        .map(|&p| {
+            let q = t.apply(p);
+            let (distance, vertex) = closest(&target.tree, q);
+            let n = target.normals[vertex as usize].as_dvec3();
+            let r = q.as_dvec3() - centre;
+            let turn = r.cross(n);
+            (distance, [turn.x, turn.y, turn.z, n.x, n.y, n.z, n.dot(r)])
+        })
+        .collect();
+    // The pairs the fit keeps: trimmed at its own overlap.
+    let kept = ((state.overlap * rows.len() as f64) as usize).clamp(1, rows.len());
+    rows.select_nth_unstable_by(kept - 1, |a, b| a.0.total_cmp(&b.0));
+    let mut normal_matrix = faer::Mat::<f64>::zeros(7, 7);
+    for (_, j) in &rows[..kept] {
+        for a in 0..7 {
+            for b in 0..7 {
+                normal_matrix[(a, b)] += j[a] * j[b];
+            }
+        }
+    }
+    // Eigenvalues in nondecreasing order: the first columns are the loosest motions.
+    let eigen = normal_matrix.self_adjoint_eigen(faer::Side::Lower).ok()?;
+    let directions = eigen.U();
+    let hops = (0..SLIDING_DIRECTIONS)
+        .flat_map(|e| {
+            SLIDING_STEPS
+                .iter()
+                .flat_map(move |&step| [step, -step])
+                .map(move |step| -> Motion { std::array::from_fn(|i| step * directions[(i, e)]) })
+        })
+        .map(|m| {
+            // About the scan's centre, which is where its normalised origin lands.
+            let turn = DQuat::from_scaled_axis(DVec3::new(m[0], m[1], m[2]));
+            Similarity::new(
+                (turn * t.rotation).normalize(),
+                t.scale * m[6].exp(),
+                t.translation + DVec3::new(m[3], m[4], m[5]),
+            )
+        })
+        .collect();
+    Some(hops)
 }
 
 /// The numbers the confidence is made of.
@@ -672,6 +805,79 @@ mod tests {
             "a rotation is {:.1} degrees from every seed",
             worst.to_degrees()
         );
+    }
+
+    #[test]
+    fn subsamples_keep_their_points_when_others_are_appended() {
+        // Points appended (a hole filled with more vertices) may displace sample points but
+        // never bring in other old ones: the rest of the sample stays as it was.
+        let points: Vec<Vec3> = (0..3000).map(|i| Vec3::splat(i as f32)).collect();
+        let before = subsample(&points, 200, 3);
+        let more: Vec<Vec3> = (0..3005).map(|i| Vec3::splat(i as f32)).collect();
+        let after = subsample(&more, 200, 3);
+        let displaced = after.iter().filter(|p| p.x >= 3000.0).count();
+        assert!(
+            after
+                .iter()
+                .filter(|p| p.x < 3000.0)
+                .all(|p| before.contains(p)),
+            "an old point came in that was not sampled before"
+        );
+        assert_eq!(
+            before.iter().filter(|p| after.contains(p)).count(),
+            200 - displaced
+        );
+        assert_ne!(
+            subsample(&points, 200, 4),
+            before,
+            "the seed picks the sample"
+        );
+    }
+
+    #[test]
+    fn sliding_hops_follow_a_flat_target_along_itself() {
+        // On a plane, shifting along it, turning about its normal and scaling about a point
+        // on it cost nothing, so the four loosest motions keep every point on the plane; and
+        // a hop really moves the points.
+        let n = 30;
+        let positions: Vec<Vec3> = (0..n * n)
+            .map(|i| Vec3::new((i % n) as f32, (i / n) as f32, 0.0))
+            .collect();
+        let cell = |x: usize, y: usize| (y * n + x) as u32;
+        let triangles: Vec<[u32; 3]> = (0..n - 1)
+            .flat_map(|y| (0..n - 1).map(move |x| (x, y)))
+            .flat_map(|(x, y)| {
+                [
+                    [cell(x, y), cell(x + 1, y), cell(x + 1, y + 1)],
+                    [cell(x, y), cell(x + 1, y + 1), cell(x, y + 1)],
+                ]
+            })
+            .collect();
+        let mesh = crate::mesh::Mesh::from_triangles(positions, &triangles).unwrap();
+        let target = AlignTarget::from_mesh(&mesh, None).unwrap();
+        let points: Vec<Vec3> = target.points.iter().step_by(7).copied().collect();
+        let state = IcpState {
+            transform: Similarity::IDENTITY,
+            mse: 0.0,
+            overlap: 1.0,
+            objective: 0.0,
+            iterations: 0,
+        };
+        let hops = sliding_hops(&points, &target, &state).expect("the target has normals");
+        assert_eq!(hops.len(), SLIDING_DIRECTIONS * SLIDING_STEPS.len() * 2);
+        for hop in &hops {
+            let moved: Vec<Vec3> = points.iter().map(|&p| hop.apply(p)).collect();
+            let off_plane = moved.iter().map(|p| p.z.abs()).fold(0.0, f32::max);
+            let travel = points
+                .iter()
+                .zip(&moved)
+                .map(|(a, b)| a.distance(*b))
+                .fold(0.0, f32::max);
+            assert!(off_plane < 1e-4, "a hop left the plane by {off_plane}");
+            assert!(travel > 0.05, "a hop moved the points by only {travel}");
+        }
+        let point_target = AlignTarget::new(mesh.positions(), None).unwrap();
+        assert!(sliding_hops(&points, &point_target, &state).is_none());
     }
 
     #[test]

@@ -5,6 +5,7 @@ use kiddo::SquaredEuclidean;
 use kiddo::immutable::float::kdtree::ImmutableKdTree;
 
 use super::{AlignError, Normalisation, check_points, search};
+use crate::cleanup::normals::vertex_normals;
 use crate::mesh::Mesh;
 use crate::surface::closest_on_triangle;
 use crate::topology::Topology;
@@ -50,6 +51,9 @@ pub struct AlignTarget {
     pub(crate) normalisation: Normalisation,
     /// The region's axis of least spread, normalised: a face's depth (forward) axis.
     pub(crate) depth_axis: DVec3,
+    /// Area-weighted vertex normals of the template surface, normalised (empty without a
+    /// surface).
+    pub(crate) normals: Vec<Vec3>,
 }
 
 impl AlignTarget {
@@ -86,6 +90,7 @@ impl AlignTarget {
             depth_axis: least_spread_axis(&region),
             region,
             normalisation,
+            normals: Vec::new(),
         })
     }
 
@@ -94,6 +99,8 @@ impl AlignTarget {
     pub fn from_mesh(mesh: &Mesh, region: Option<&[u32]>) -> Result<Self, AlignError> {
         let mut target = Self::new(mesh.positions(), region)?;
         target.surface = Some(Topology::new(mesh.vertex_count(), mesh.triangles()));
+        // For the polish's sliding hops (`search::sliding_hops`).
+        target.normals = vertex_normals(&target.points, mesh.triangles());
         Ok(target)
     }
 
