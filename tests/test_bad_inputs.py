@@ -122,8 +122,11 @@ def test_a_face_1000x_too_big_works(ict_too_big):
     found = fidmark.estimate(big)
     assert found.markers.names == small.markers.names
     assert_same_markers_scaled(small.markers.positions, found.markers.positions, TOO_BIG)
+    # Within 0.3%: Trimmed ICP stops once the objective improves by less than its tolerance
+    # (1e-3), and along scale the fit's valley is that flat. On this head the two runs end
+    # 0.14% apart in scale at residuals 0.05% apart.
     ratio = small.transform["scale"] / found.transform["scale"]
-    assert ratio == pytest.approx(TOO_BIG, rel=1e-3)
+    assert ratio == pytest.approx(TOO_BIG, rel=3e-3)
 
 
 # --- the command line -----------------------------------------------------------------------

@@ -313,13 +313,24 @@ pub(crate) fn converge(
     start: Similarity,
     params: &AlignParams,
 ) -> IcpState {
+    converge_within(points, target, start, params, params.max_iterations)
+}
+
+/// [`converge`], for at most `iterations` (and never more than `params.max_iterations`).
+fn converge_within(
+    points: &[Vec3],
+    target: &AlignTarget,
+    start: Similarity,
+    params: &AlignParams,
+    iterations: usize,
+) -> IcpState {
     trimmed_icp(
         points,
         target,
         start,
         params.overlap,
         Pairing::Exact,
-        params.max_iterations,
+        iterations.min(params.max_iterations),
         params.tolerance,
         true,
     )
@@ -534,16 +545,7 @@ fn polish(
         let starts = hops(points, target, &best);
         tried_starts += starts.len();
         let run = |start: Similarity, iterations: usize| {
-            trimmed_icp(
-                points,
-                target,
-                start,
-                params.overlap,
-                Pairing::Exact,
-                iterations.min(params.max_iterations),
-                params.tolerance,
-                true,
-            )
+            converge_within(points, target, start, params, iterations)
         };
         // Every hop a few iterations, the most promising to the full count.
         let mut trials: Vec<IcpState> = starts
