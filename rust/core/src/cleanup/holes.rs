@@ -3,7 +3,8 @@
 //! Every boundary loop but the one with the longest border (the scan's outer edge) is a
 //! hole. Each is filled the way Liepa (2003) does it:
 //! 1. triangulate the border loop: the minimum-area triangulation by dynamic programming,
-//!    refusing any edge the mesh already has (it would become non-manifold);
+//!    refusing any edge the mesh already has (it would become non-manifold); a loop of
+//!    more than 128 vertices coarse to fine, since the programme is cubic in its length;
 //! 2. refine: split a patch triangle at its centroid while its corners are farther apart
 //!    than the edge length around them, and relax edges by Delaunay flips, so that the patch
 //!    ends up with the surrounding edge length;
@@ -75,10 +76,20 @@ pub fn fill_all(work: &mut Work, options: &CleanupOptions) -> HoleReport {
         .enumerate()
         .filter(|&(l, _)| l != outer)
         .collect();
-    let patches: Vec<Result<Filled, String>> = holes
+    // Longest borders first, one hole per task: the largest hole (a mouth opening) is most
+    // of the step's time, and started last it would leave the other core idle.
+    let mut longest_first: Vec<usize> = (0..holes.len()).collect();
+    longest_first.sort_by_key(|&h| std::cmp::Reverse(holes[h].1.len()));
+    let mut patches: Vec<Option<Result<Filled, String>>> = (0..holes.len()).map(|_| None).collect();
+    let filled: Vec<(usize, Result<Filled, String>)> = longest_first
         .par_iter()
-        .map(|&(_, border)| fill(work, &context, border, options))
+        .with_max_len(1)
+        .map(|&h| (h, fill(work, &context, holes[h].1, options)))
         .collect();
+    for (h, patch) in filled {
+        patches[h] = Some(patch);
+    }
+    let patches = patches.into_iter().map(|p| p.expect("every hole is tried"));
     for ((_, border), patch) in holes.into_iter().zip(patches) {
         match patch {
             Ok(patch) => {
@@ -244,7 +255,7 @@ fn fill(
     }
     // The border is walked along its faces' orientation; the patch runs it the other way.
     let ring: Vec<u32> = border.iter().rev().copied().collect();
-    let triangles = min_area_triangulation(&work.positions, context, &ring)
+    let triangles = triangulate(&work.positions, context, &ring)
         .ok_or("every triangulation of it would repeat an edge the mesh already has")?;
     let mut patch = Patch {
         mesh: &work.positions,
@@ -285,9 +296,53 @@ fn fill(
     Ok(patch.finish())
 }
 
-/// Minimum-area triangulation of a closed polygon (Barequet-Sharir / Liepa dynamic
-/// programme): `cost[i][j]` is the least area that triangulates the polygon from vertex i to
-/// vertex j. An edge that already exists in the mesh between two non-consecutive border
+/// Border loops longer than this are triangulated coarse to fine. The least-area
+/// triangulation is cubic in the loop's length: a 677-vertex mouth opening is 52 million
+/// splits (40 ms, a third of the whole hole step).
+const MAX_TRIANGULATED_LOOP: usize = 128;
+
+/// The least-area triangulation of the loop `ring`, oriented along it, or `None` when it
+/// cannot be had without repeating a mesh edge.
+///
+/// A loop longer than [`MAX_TRIANGULATED_LOOP`] is triangulated coarse to fine: first
+/// every s-th of its vertices (s as small as keeps that loop within the limit), then each
+/// coarse triangle's own polygon, its corners with the loop's vertices between those that
+/// are neighbours on the coarse loop. The coarse triangulation follows the shape of the
+/// whole opening and each fine one the border between its corners; the patch is refined and
+/// faired across both afterwards.
+fn triangulate(positions: &[Vec3], context: &Context, ring: &[u32]) -> Option<Vec<[u32; 3]>> {
+    let n = ring.len();
+    if n <= MAX_TRIANGULATED_LOOP {
+        return min_area_triangulation(positions, context, ring);
+    }
+    let step = n.div_ceil(MAX_TRIANGULATED_LOOP);
+    let corners: Vec<u32> = ring.iter().step_by(step).copied().collect();
+    let place: HashMap<u32, usize> = (0..n).step_by(step).map(|k| (ring[k], k)).collect();
+    let last = corners.len() - 1;
+    // The ring from corner `from` (a place in it) up to `to`, without `to`: the loop's
+    // vertices between two coarse neighbours, or only `from` across a coarse chord.
+    let stretch = |from: usize, to: usize| -> Vec<u32> {
+        let neighbours = to == from + step || (from == last * step && to == 0);
+        if neighbours {
+            (from..if to == 0 { n } else { to })
+                .map(|k| ring[k])
+                .collect()
+        } else {
+            vec![ring[from]]
+        }
+    };
+    let mut triangles = Vec::with_capacity(n - 2);
+    for coarse in min_area_triangulation(positions, context, &corners)? {
+        let [i, k, j] = coarse.map(|v| place[&v]);
+        let piece: Vec<u32> = [stretch(i, k), stretch(k, j), stretch(j, i)].concat();
+        triangles.extend(min_area_triangulation(positions, context, &piece)?);
+    }
+    Some(triangles)
+}
+
+/// Minimum-area triangulation of a closed polygon of at most [`MAX_TRIANGULATED_LOOP`]
+/// vertices (Barequet-Sharir / Liepa dynamic programme): `cost[i][j]` is the least area
+/// that triangulates the polygon from vertex i to vertex j. An edge that already exists in the mesh between two non-consecutive border
 /// vertices costs infinity. Triangles come out oriented along `ring`.
 fn min_area_triangulation(
     positions: &[Vec3],
@@ -304,29 +359,17 @@ fn min_area_triangulation(
         j == i + 1 || (i == 0 && j == n - 1) || !context.has_edge(ring[i], ring[j])
     };
     let mut table = Table::new(n);
+    // Stretches in order of length: each depends only on shorter ones.
     for gap in 2..n {
-        // The stretches of one length depend only on shorter ones, so they are solved side
-        // by side when there are enough splits to share out: on a long border (a mouth)
-        // this loop is most of the hole's time, and the hole most of the step's.
-        let solve = |i: usize| chord_ok(i, i + gap).then(|| table.best_split(&axes, i, i + gap));
-        let starts = 0..n - gap;
-        let best: Vec<Option<Best>> = if starts.len() * gap >= PARALLEL_SPLITS {
-            starts.into_par_iter().map(solve).collect()
-        } else {
-            starts.map(solve).collect()
-        };
-        for (i, best) in best.into_iter().enumerate() {
-            if let Some(best) = best {
+        for i in 0..n - gap {
+            if chord_ok(i, i + gap) {
+                let best = table.best_split(&axes, i, i + gap);
                 table.set(i, i + gap, best);
             }
         }
     }
     table.triangles(ring)
 }
-
-/// Splits per stretch length above which the triangulation shares the stretches out between
-/// threads (below it, handing them out costs more than it saves).
-const PARALLEL_SPLITS: usize = 20_000;
 
 /// The triangulation's table: `cost[i * n + j]` for i < j, with `below[j * n + i]` holding
 /// the same value so that the loop over splits k reads both of its terms, `cost[i][k]` and

@@ -74,8 +74,9 @@ pub struct CleanupOptions {
     pub spike_max_angle_degrees: f32,
     /// Fill holes (every boundary loop but the one with the longest border).
     pub fill_holes: bool,
-    /// Holes with more border vertices than this are left open and reported: the optimal
-    /// triangulation is cubic in the border length.
+    /// Holes with more border vertices than this are left open and reported: an opening
+    /// that long is a missing part of the scan rather than a hole, and a patch over it would
+    /// be invented surface, refined and faired at a cost that grows with its area.
     pub max_hole_vertices: usize,
     /// Refine the patch to the surrounding edge length and fair it (bi-Laplacian); when off,
     /// holes are only triangulated.

@@ -741,6 +741,89 @@ fn holes_are_filled_leaving_only_the_outer_border() {
     );
 }
 
+/// A flat ring of `n` vertices (radius 1) inside a ring of `n` (radius 2), joined by a band
+/// of triangles: the inner circle is a hole of `n` border vertices.
+fn annulus(n: u32) -> Scan {
+    let mut scan = Scan::default();
+    let angle = |k: u32| std::f32::consts::TAU * k as f32 / n as f32;
+    for r in [1.0, 2.0] {
+        for k in 0..n {
+            scan.add_vertex(Vec3::new(r * angle(k).cos(), r * angle(k).sin(), 0.0));
+        }
+    }
+    let uv = [Vec2::ZERO; 3];
+    for k in 0..n {
+        let (i, j) = (k, (k + 1) % n);
+        scan.push([i, n + i, n + j], uv, false);
+        scan.push([i, n + j, j], uv, false);
+    }
+    scan
+}
+
+#[test]
+fn a_long_hole_is_triangulated_coarse_to_fine_without_gaps_or_overlaps() {
+    // 300 border vertices: over the 128 the exact programme takes at once.
+    let n = 300;
+    let scan = annulus(n);
+    let options = CleanupOptions {
+        fair_holes: false,
+        ..Default::default()
+    };
+    let cleaned = run(&scan, &options).cleaned;
+    assert_eq!(cleaned.report.holes.filled, 1, "{:?}", cleaned.report.holes);
+    assert_eq!(cleaned.report.holes.triangles_added, n as usize - 2);
+    assert_eq!(cleaned.report.output_boundary_loops, 1);
+    assert_manifold_single(&cleaned);
+    // A triangulation of a flat convex polygon covers exactly its area, with every triangle
+    // facing the band's way; any gap or overlap would change the sum.
+    let positions = cleaned.mesh.positions();
+    let (mut area, mut facing_down) = (0.0f64, 0);
+    for (t, &origin) in cleaned
+        .mesh
+        .triangles()
+        .iter()
+        .zip(&cleaned.triangle_origin)
+    {
+        if origin == NEW {
+            let [a, b, c] = t.map(|v| positions[v as usize].as_dvec3());
+            let normal = (b - a).cross(c - a);
+            area += 0.5 * normal.length();
+            facing_down += usize::from(normal.z < 0.0);
+        }
+    }
+    let polygon = 0.5 * n as f64 * (std::f64::consts::TAU / n as f64).sin();
+    assert!(
+        (area - polygon).abs() < 1e-4 * polygon,
+        "{area} against {polygon}"
+    );
+    assert_eq!(facing_down, 0);
+}
+
+#[test]
+fn a_long_hole_in_a_rippled_grid_is_refilled_smoothly() {
+    let mut scan = grid(90);
+    punch_holes(&mut scan, 1, 28, &mut Lcg(11));
+    let loops = scan.topology().boundary_loops();
+    assert!(loops.iter().any(|l| l.len() > 128), "the hole is long");
+    let cleaned = run(&scan, &CleanupOptions::default()).cleaned;
+    assert_eq!(cleaned.report.holes.filled, 1, "{:?}", cleaned.report.holes);
+    assert_eq!(cleaned.report.output_boundary_loops, 1);
+    assert_manifold_single(&cleaned);
+    assert!(
+        cleaned.report.holes.max_patch_normal_angle_degrees < 20.0,
+        "{:?}",
+        cleaned.report.holes
+    );
+    // The grid ripples 0.1 up and down, with a period shorter than the hole is wide, which
+    // no fair patch reproduces; it must not bulge out of the ripple's band by much either
+    // (0.118 with the exact triangulation of the whole loop, 0.123 coarse to fine).
+    let new = (0..cleaned.mesh.vertex_count()).filter(|&v| cleaned.vertex_origin[v] == NEW);
+    let worst = new
+        .map(|v| cleaned.mesh.positions()[v].z.abs())
+        .fold(0.0, f32::max);
+    assert!(worst <= 0.15, "patch leaves the ripple by {worst}");
+}
+
 #[test]
 fn a_hole_in_a_sphere_is_refilled_on_the_sphere() {
     let r = 3.0;
