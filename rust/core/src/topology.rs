@@ -168,6 +168,92 @@ impl Topology {
         }
     }
 
+    /// The topology of these faces with `extra` appended after them, on `vertex_count`
+    /// vertices (at least as many as before): what `Topology::new` would build from all of
+    /// them, by merging the new faces' sides into the sorted edges in linear passes instead
+    /// of grouping every side again. The hole filler appends its patches to a mesh whose
+    /// topology is known, and the cleanup's final counts read the result.
+    pub fn with_appended(&self, vertex_count: usize, extra: &[[u32; 3]]) -> Self {
+        debug_assert!(vertex_count >= self.vertex_count);
+        let first = self.triangles.len() as u32;
+        // The new sides by edge, in side order within each edge.
+        let mut sides: Vec<([u32; 2], u32)> = extra
+            .iter()
+            .zip(first..)
+            .flat_map(|(t, f)| {
+                (0..3u32)
+                    .map(move |k| (edge_key(t[k as usize], t[(k as usize + 1) % 3]), f * 3 + k))
+            })
+            .collect();
+        sides.sort_unstable();
+        let mut edges = Vec::with_capacity(self.edges.len() + sides.len());
+        let mut offsets = Vec::with_capacity(self.edges.len() + sides.len() + 1);
+        let mut items = Vec::with_capacity(self.edge_faces.items.len() + sides.len());
+        let mut renumbered = Vec::with_capacity(self.edges.len());
+        let mut extra_edges = vec![[0u32; 3]; extra.len()];
+        let (mut old, mut new) = (0, 0);
+        while old < self.edges.len() || new < sides.len() {
+            let key = match (self.edges.get(old), sides.get(new)) {
+                (Some(&a), Some(&(b, _))) => a.min(b),
+                (Some(&a), None) => a,
+                (None, Some(&(b, _))) => b,
+                (None, None) => unreachable!("the loop runs while either is left"),
+            };
+            let id = edges.len() as u32;
+            edges.push(key);
+            offsets.push(items.len() as u32);
+            // The old faces on an edge come before the appended ones, as in face order.
+            if self.edges.get(old) == Some(&key) {
+                items.extend_from_slice(self.edge_faces.row(old));
+                renumbered.push(id);
+                old += 1;
+            }
+            while let Some(&(_, side)) = sides.get(new).filter(|s| s.0 == key) {
+                items.push(side / 3);
+                extra_edges[(side / 3 - first) as usize][(side % 3) as usize] = id;
+                new += 1;
+            }
+        }
+        offsets.push(items.len() as u32);
+        let face_edges = self
+            .face_edges
+            .iter()
+            .map(|sides| sides.map(|e| renumbered[e as usize]))
+            .chain(extra_edges)
+            .collect();
+        // Each vertex's faces: its old ones, then its appended ones, in face order.
+        let mut corners: Vec<(u32, u32)> = extra
+            .iter()
+            .zip(first..)
+            .flat_map(|(t, f)| t.map(|v| (v, f)))
+            .collect();
+        corners.sort_unstable();
+        let mut vertex_offsets = Vec::with_capacity(vertex_count + 1);
+        let mut vertex_items = Vec::with_capacity(self.vertex_faces.items.len() + corners.len());
+        let mut next = corners.iter().peekable();
+        for v in 0..vertex_count as u32 {
+            vertex_offsets.push(vertex_items.len() as u32);
+            if (v as usize) < self.vertex_count {
+                vertex_items.extend_from_slice(self.vertex_faces.row(v as usize));
+            }
+            while let Some(&(_, f)) = next.next_if(|c| c.0 == v) {
+                vertex_items.push(f);
+            }
+        }
+        vertex_offsets.push(vertex_items.len() as u32);
+        Self {
+            vertex_count,
+            triangles: [&self.triangles[..], extra].concat(),
+            edges,
+            edge_faces: Rows { offsets, items },
+            face_edges,
+            vertex_faces: Rows {
+                offsets: vertex_offsets,
+                items: vertex_items,
+            },
+        }
+    }
+
     pub fn vertex_count(&self) -> usize {
         self.vertex_count
     }
@@ -597,6 +683,42 @@ mod tests {
         assert_eq!(topo.non_manifold_edges().len(), 1);
         let seconds = started.elapsed().as_secs_f64();
         assert!(seconds < 30.0, "took {seconds:.1} s");
+    }
+
+    #[test]
+    fn appended_faces_give_the_topology_built_from_all() {
+        // A 6x6 grid with a fin and a bowtie; then faces appended on old edges, on new ones,
+        // on a face repeated, and on new vertices, in every split of the list.
+        let mut triangles = Vec::new();
+        for y in 0..5u32 {
+            for x in 0..5u32 {
+                let v = y * 6 + x;
+                triangles.push([v, v + 1, v + 7]);
+                triangles.push([v, v + 7, v + 6]);
+            }
+        }
+        triangles.extend([[0, 1, 36], [14, 37, 38]]);
+        triangles.extend([
+            [1, 0, 39],
+            [39, 40, 0],
+            [40, 41, 39],
+            [2, 3, 9],
+            [5, 11, 41],
+        ]);
+        let all = Topology::new(42, &triangles);
+        for kept in [0, 10, 50, 52, 55, triangles.len()] {
+            let vertices = triangles[..kept]
+                .iter()
+                .flatten()
+                .max()
+                .map_or(0, |&v| v + 1);
+            let before = Topology::new(vertices as usize, &triangles[..kept]);
+            assert_eq!(
+                before.with_appended(42, &triangles[kept..]),
+                all,
+                "first {kept} faces, then the rest"
+            );
+        }
     }
 
     #[test]

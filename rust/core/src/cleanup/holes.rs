@@ -52,13 +52,14 @@ const MAX_REFINE_ROUNDS: usize = 30;
 
 /// Fills every hole of the working mesh; returns what was filled and what was left.
 pub fn fill_all(work: &mut Work, options: &CleanupOptions) -> HoleReport {
-    let topology = work.topology().clone();
+    let topology = work.take_topology();
     let loops = topology.boundary_loops();
     let mut report = HoleReport {
         boundary_loops: loops.len(),
         ..Default::default()
     };
     if loops.len() < 2 {
+        work.restore_topology(topology);
         return report;
     }
     let outer = (0..loops.len())
@@ -107,6 +108,13 @@ pub fn fill_all(work: &mut Work, options: &CleanupOptions) -> HoleReport {
             }),
         }
     }
+    // The patches were appended after the mesh's triangles: its topology extends to them.
+    let before = &context.topology;
+    let patched = before.with_appended(
+        work.positions.len(),
+        &work.triangles[before.triangles().len()..],
+    );
+    work.restore_topology(patched);
     report
 }
 

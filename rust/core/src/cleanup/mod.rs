@@ -403,13 +403,20 @@ fn finish(
     mut work: Work,
     mut report: CleanupReport,
 ) -> Result<Cleaned, CleanupError> {
-    let vertex_origin = unreferenced::compact(&mut work);
-    let mesh = work.to_mesh().map_err(CleanupError::Internal)?;
-    // The normals and the final counts read the clean mesh only: one per core.
-    let (normals, counts) = rayon::join(
-        || normals::vertex_normals(mesh.positions(), mesh.triangles()),
-        || OutputCounts::of(&mesh),
+    // The final counts read the working mesh's topology (kept up to date by every step,
+    // the hole filler included): dropping the unused vertices changes none of them. The
+    // clean mesh and its normals are built meanwhile.
+    let topology = work.take_topology();
+    let (counts, built) = rayon::join(
+        || OutputCounts::of(&topology),
+        || -> Result<_, CleanupError> {
+            let vertex_origin = unreferenced::compact(&mut work);
+            let mesh = work.to_mesh().map_err(CleanupError::Internal)?;
+            let normals = normals::vertex_normals(mesh.positions(), mesh.triangles());
+            Ok((vertex_origin, mesh, normals))
+        },
     );
+    let (vertex_origin, mesh, normals) = built?;
 
     let mut vertex_map = vec![REMOVED; input.vertex_count()];
     for (new, &old) in vertex_origin.iter().enumerate() {
@@ -455,8 +462,7 @@ struct OutputCounts {
 }
 
 impl OutputCounts {
-    fn of(mesh: &Mesh) -> Self {
-        let topology = crate::topology::Topology::new(mesh.vertex_count(), mesh.triangles());
+    fn of(topology: &crate::topology::Topology) -> Self {
         let (components, (boundary_loops, non_manifold_edges)) = rayon::join(
             || topology.components().count(),
             || {

@@ -50,6 +50,21 @@ impl Work {
             .get_or_init(|| Topology::new(self.positions.len(), &self.triangles))
     }
 
+    /// Takes the topology of the triangles out (building it if need be), leaving none: for a
+    /// step that appends triangles and hands back the topology of the result
+    /// ([`Work::restore_topology`]), and for the final counts.
+    pub fn take_topology(&mut self) -> Topology {
+        self.topology
+            .take()
+            .unwrap_or_else(|| Topology::new(self.positions.len(), &self.triangles))
+    }
+
+    /// Puts back the topology of the triangles as they are now.
+    pub fn restore_topology(&mut self, topology: Topology) {
+        debug_assert_eq!(topology.triangles(), &self.triangles[..]);
+        self.topology = OnceLock::from(topology);
+    }
+
     /// Topology of the triangles still alive, with the working index of each of its faces.
     /// Steps that repeat until nothing is left to fix decide on this, then report one flag
     /// per working triangle.
