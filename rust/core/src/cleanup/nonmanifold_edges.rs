@@ -20,35 +20,31 @@ use glam::Vec3;
 use super::work::Work;
 use crate::topology::Topology;
 
-/// Rounds of fixing: cutting at one edge can leave a neighbouring edge non-manifold.
-const MAX_ROUNDS: usize = 8;
-
 /// Returns the number of non-manifold edges found and which triangles to keep.
+///
+/// One pass settles every edge: each keeps exactly two of its faces, and removing faces
+/// never gives an edge more, so no edge is left with three. (The step used to check with a
+/// second pass, which cost as much as the first on the whole mesh; the tests check that
+/// the clean mesh is edge-manifold.)
 pub fn resolve(work: &Work) -> (usize, Vec<bool>) {
-    let mut alive = vec![true; work.triangles.len()];
-    let mut found = 0;
-    for _ in 0..MAX_ROUNDS {
-        let (topology, index) = work.alive_topology(&alive);
-        let edges = topology.non_manifold_edges();
-        if edges.is_empty() {
-            break;
-        }
-        found += edges.len();
-        let sets = FacetSets::new(&topology);
-        let mut drop = vec![false; index.len()];
-        for &e in &edges {
-            for f in faces_to_drop(work, &topology, &sets, e as usize) {
-                drop[f as usize] = true;
-            }
-        }
-        for (f, &t) in index.iter().enumerate() {
-            // A losing set goes whole: everything reached from the dropped face.
-            if sets.dropped_whole(f, &drop) {
-                alive[t as usize] = false;
-            }
+    let topology = work.topology();
+    let edges = topology.non_manifold_edges();
+    let mut keep = vec![true; work.triangles.len()];
+    if edges.is_empty() {
+        return (0, keep);
+    }
+    let sets = FacetSets::new(topology);
+    let mut drop = vec![false; keep.len()];
+    for &e in &edges {
+        for f in faces_to_drop(work, topology, &sets, e as usize) {
+            drop[f as usize] = true;
         }
     }
-    (found, alive)
+    for (f, keep) in keep.iter_mut().enumerate() {
+        // A losing set goes whole: everything reached from the dropped face.
+        *keep = !sets.dropped_whole(f, &drop);
+    }
+    (edges.len(), keep)
 }
 
 /// Faces joined through manifold edges (exactly two faces), labelled.

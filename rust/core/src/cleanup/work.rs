@@ -1,6 +1,5 @@
 //! The mesh while it is being cleaned: triangles that remember where they came from.
 
-use std::borrow::Cow;
 use std::sync::OnceLock;
 
 use glam::{Vec2, Vec3};
@@ -63,22 +62,6 @@ impl Work {
     pub fn restore_topology(&mut self, topology: Topology) {
         debug_assert_eq!(topology.triangles(), &self.triangles[..]);
         self.topology = OnceLock::from(topology);
-    }
-
-    /// Topology of the triangles still alive, with the working index of each of its faces.
-    /// Steps that repeat until nothing is left to fix decide on this, then report one flag
-    /// per working triangle.
-    pub fn alive_topology(&self, alive: &[bool]) -> (Cow<'_, Topology>, Vec<u32>) {
-        if alive.iter().all(|&a| a) {
-            return (
-                Cow::Borrowed(self.topology()),
-                (0..self.triangles.len() as u32).collect(),
-            );
-        }
-        let index: Vec<u32> = (0..self.triangles.len() as u32)
-            .filter(|&t| alive[t as usize])
-            .collect();
-        (Cow::Owned(self.topology().retain_faces(alive)), index)
     }
 
     /// Keeps the triangles whose flag is set, in order.
