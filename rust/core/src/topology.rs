@@ -685,10 +685,8 @@ mod tests {
         assert!(seconds < 30.0, "took {seconds:.1} s");
     }
 
-    #[test]
-    fn appended_faces_give_the_topology_built_from_all() {
-        // A 6x6 grid with a fin and a bowtie; then faces appended on old edges, on new ones,
-        // on a face repeated, and on new vertices, in every split of the list.
+    /// A 6x6 vertex grid, two triangles per cell (vertices 0..36).
+    fn grid_6x6() -> Vec<[u32; 3]> {
         let mut triangles = Vec::new();
         for y in 0..5u32 {
             for x in 0..5u32 {
@@ -697,6 +695,14 @@ mod tests {
                 triangles.push([v, v + 7, v + 6]);
             }
         }
+        triangles
+    }
+
+    #[test]
+    fn appended_faces_give_the_topology_built_from_all() {
+        // A 6x6 grid with a fin and a bowtie; then faces appended on old edges, on new ones,
+        // on a face repeated, and on new vertices, in every split of the list.
+        let mut triangles = grid_6x6();
         triangles.extend([[0, 1, 36], [14, 37, 38]]);
         triangles.extend([
             [1, 0, 39],
@@ -725,14 +731,7 @@ mod tests {
     fn retained_faces_give_the_topology_built_from_them() {
         // A 6x6 grid with fins on some edges and a bowtie, thinned by a pattern that
         // leaves some edges and vertices without faces.
-        let mut triangles = Vec::new();
-        for y in 0..5u32 {
-            for x in 0..5u32 {
-                let v = y * 6 + x;
-                triangles.push([v, v + 1, v + 7]);
-                triangles.push([v, v + 7, v + 6]);
-            }
-        }
+        let mut triangles = grid_6x6();
         triangles.extend([[0, 1, 36], [7, 8, 37], [14, 38, 39]]);
         let topology = Topology::new(40, &triangles);
         for step in [2, 3, 7] {
