@@ -81,17 +81,13 @@ pub fn fill_all(work: &mut Work, options: &CleanupOptions) -> HoleReport {
     // of the step's time, and started last it would leave the other core idle.
     let mut longest_first: Vec<usize> = (0..holes.len()).collect();
     longest_first.sort_by_key(|&h| std::cmp::Reverse(holes[h].1.len()));
-    let mut patches: Vec<Option<Result<Filled, String>>> = (0..holes.len()).map(|_| None).collect();
-    let filled: Vec<(usize, Result<Filled, String>)> = longest_first
+    let mut patches: Vec<(usize, Result<Filled, String>)> = longest_first
         .par_iter()
         .with_max_len(1)
         .map(|&h| (h, fill(work, &context, holes[h].1, options)))
         .collect();
-    for (h, patch) in filled {
-        patches[h] = Some(patch);
-    }
-    let patches = patches.into_iter().map(|p| p.expect("every hole is tried"));
-    for ((_, border), patch) in holes.into_iter().zip(patches) {
+    patches.sort_unstable_by_key(|&(h, _)| h);
+    for ((_, border), (_, patch)) in holes.into_iter().zip(patches) {
         match patch {
             Ok(patch) => {
                 report.filled += 1;
@@ -339,19 +335,26 @@ fn triangulate(positions: &[Vec3], context: &Context, ring: &[u32]) -> Option<Ve
             vec![ring[from]]
         }
     };
-    let mut triangles = Vec::with_capacity(n - 2);
-    for coarse in min_area_triangulation(positions, context, &corners)? {
-        let [i, k, j] = coarse.map(|v| place[&v]);
-        let piece: Vec<u32> = [stretch(i, k), stretch(k, j), stretch(j, i)].concat();
-        triangles.extend(min_area_triangulation(positions, context, &piece)?);
-    }
-    Some(triangles)
+    let coarse_to_fine = || {
+        let mut triangles = Vec::with_capacity(n - 2);
+        for coarse in min_area_triangulation(positions, context, &corners)? {
+            let [i, k, j] = coarse.map(|v| place[&v]);
+            let piece: Vec<u32> = [stretch(i, k), stretch(k, j), stretch(j, i)].concat();
+            triangles.extend(min_area_triangulation(positions, context, &piece)?);
+        }
+        Some(triangles)
+    };
+    // Where the mesh's own edges between border vertices leave the coarse loop or a piece
+    // no triangulation, the whole loop may still have one: the exact programme decides.
+    coarse_to_fine().or_else(|| min_area_triangulation(positions, context, ring))
 }
 
-/// Minimum-area triangulation of a closed polygon of at most [`MAX_TRIANGULATED_LOOP`]
-/// vertices (Barequet-Sharir / Liepa dynamic programme): `cost[i][j]` is the least area
-/// that triangulates the polygon from vertex i to vertex j. An edge that already exists in the mesh between two non-consecutive border
-/// vertices costs infinity. Triangles come out oriented along `ring`.
+/// Minimum-area triangulation of a closed polygon (Barequet-Sharir / Liepa dynamic
+/// programme; cubic in the polygon's length, so [`triangulate`] gives it a long loop only
+/// when coarse to fine fails): `cost[i][j]` is the least area that triangulates the polygon
+/// from vertex i to vertex j. An edge that already exists in the mesh between two
+/// non-consecutive border vertices costs infinity. Triangles come out oriented along
+/// `ring`.
 fn min_area_triangulation(
     positions: &[Vec3],
     context: &Context,
