@@ -315,13 +315,22 @@ const MAX_TRIANGULATED_LOOP: usize = 128;
 /// whole opening and each fine one the border between its corners; the patch is refined and
 /// faired across both afterwards.
 fn triangulate(positions: &[Vec3], context: &Context, ring: &[u32]) -> Option<Vec<[u32; 3]>> {
+    // The least-area triangulation of a loop, as triangles of its vertices.
+    let least_area = |polygon: &[u32]| -> Option<Vec<[u32; 3]>> {
+        let triangles = min_area_triangulation(positions, context, polygon)?;
+        Some(
+            triangles
+                .into_iter()
+                .map(|t| t.map(|k| polygon[k]))
+                .collect(),
+        )
+    };
     let n = ring.len();
     if n <= MAX_TRIANGULATED_LOOP {
-        return min_area_triangulation(positions, context, ring);
+        return least_area(ring);
     }
     let step = n.div_ceil(MAX_TRIANGULATED_LOOP);
     let corners: Vec<u32> = ring.iter().step_by(step).copied().collect();
-    let place: HashMap<u32, usize> = (0..n).step_by(step).map(|k| (ring[k], k)).collect();
     let last = corners.len() - 1;
     // The ring from corner `from` (a place in it) up to `to`, without `to`: the loop's
     // vertices between two coarse neighbours, or only `from` across a coarse chord.
@@ -338,31 +347,32 @@ fn triangulate(positions: &[Vec3], context: &Context, ring: &[u32]) -> Option<Ve
     let coarse_to_fine = || {
         let mut triangles = Vec::with_capacity(n - 2);
         for coarse in min_area_triangulation(positions, context, &corners)? {
-            let [i, k, j] = coarse.map(|v| place[&v]);
+            // Corner c is the ring's vertex c * step.
+            let [i, k, j] = coarse.map(|c| c * step);
             let piece: Vec<u32> = [stretch(i, k), stretch(k, j), stretch(j, i)].concat();
-            triangles.extend(min_area_triangulation(positions, context, &piece)?);
+            triangles.extend(least_area(&piece)?);
         }
         Some(triangles)
     };
     // Where the mesh's own edges between border vertices leave the coarse loop or a piece
     // no triangulation, the whole loop may still have one: the exact programme decides.
-    coarse_to_fine().or_else(|| min_area_triangulation(positions, context, ring))
+    coarse_to_fine().or_else(|| least_area(ring))
 }
 
 /// Minimum-area triangulation of a closed polygon (Barequet-Sharir / Liepa dynamic
 /// programme; cubic in the polygon's length, so [`triangulate`] gives it a long loop only
 /// when coarse to fine fails): `cost[i][j]` is the least area that triangulates the polygon
 /// from vertex i to vertex j. An edge that already exists in the mesh between two
-/// non-consecutive border vertices costs infinity. Triangles come out oriented along
-/// `ring`.
+/// non-consecutive border vertices costs infinity. Triangles come out as places in `ring`,
+/// oriented along it.
 fn min_area_triangulation(
     positions: &[Vec3],
     context: &Context,
     ring: &[u32],
-) -> Option<Vec<[u32; 3]>> {
+) -> Option<Vec<[usize; 3]>> {
     let n = ring.len();
     if n == 3 {
-        return Some(vec![[ring[0], ring[1], ring[2]]]);
+        return Some(vec![[0, 1, 2]]);
     }
     let points: Vec<Vec3> = ring.iter().map(|&v| positions[v as usize]).collect();
     let axes = Axes::new(&points);
@@ -379,7 +389,7 @@ fn min_area_triangulation(
             }
         }
     }
-    table.triangles(ring)
+    table.triangles()
 }
 
 /// The triangulation's table: `cost[i * n + j]` for i < j, with `below[j * n + i]` holding
@@ -449,8 +459,9 @@ impl Table {
         best
     }
 
-    /// The triangles of the best triangulation, or `None` when every one repeats a mesh edge.
-    fn triangles(&self, ring: &[u32]) -> Option<Vec<[u32; 3]>> {
+    /// The triangles of the best triangulation (as places in the polygon), or `None` when
+    /// every one repeats a mesh edge.
+    fn triangles(&self) -> Option<Vec<[usize; 3]>> {
         let n = self.n;
         if !self.cost[n - 1].is_finite() {
             return None;
@@ -462,7 +473,7 @@ impl Table {
                 continue;
             }
             let k = self.split[i * n + j] as usize;
-            triangles.push([ring[i], ring[k], ring[j]]);
+            triangles.push([i, k, j]);
             stack.push((i, k));
             stack.push((k, j));
         }
