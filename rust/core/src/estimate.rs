@@ -295,14 +295,22 @@ fn align_to_template(
 }
 
 /// Rounds of the fiducial search: each after the first places its spheres by the similarity
-/// fitted to the fiducials the round before found.
+/// fitted to the fiducials the round before found where the template's pose put their
+/// spheres. Not those the midline profile placed (the lips and chin where the jaw put them):
+/// on a face with the mouth open they would tilt and stretch the fit by several degrees and
+/// millimetres, and every other sphere with it (bench/accuracy: 5.41% against 4.71%).
 const FIDUCIAL_ROUNDS: usize = 3;
 
 fn find_fiducials(scan: &AlignedScan, template: &Template) -> Vec<Found> {
     let mut guess = Similarity::IDENTITY;
     let mut found = fiducials::find(scan, template, &guess);
     for _ in 1..FIDUCIAL_ROUNDS {
-        let Some(fitted) = transfer::fit_similarity(template, &found) else {
+        let posed: Vec<Found> = found
+            .iter()
+            .filter(|f| !f.placed_by_profile)
+            .cloned()
+            .collect();
+        let Some(fitted) = transfer::fit_similarity(template, &posed) else {
             break;
         };
         guess = fitted;

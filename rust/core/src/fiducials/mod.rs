@@ -21,10 +21,15 @@
 //! head (x1000, or 1e-7 relative noise) moved the nasion 6 mm and a mouth corner 3.8 mm, and
 //! the next round's spheres, placed by those, moved the rest.
 //!
+//! Below the nose the spheres of the lips, the chin and the mouth corners are placed by the
+//! face's midline profile ([`profile`]) when it shows the whole chain of those features: an
+//! open jaw moves them a centimetre or more from where the template's pose puts them.
+//!
 //! A fiducial whose sphere holds too little of the scan (a hole, a cut-off chin) is reported
 //! as not found, with zero confidence, and later stages leave it out.
 
 mod peak;
+mod profile;
 mod soft;
 
 use glam::{DQuat, Vec3};
@@ -34,6 +39,7 @@ use crate::curvature::Curvature;
 use crate::surface::Surface;
 use crate::template::Template;
 
+use self::profile::LowerMidline;
 use self::soft::Weighted;
 
 /// Template-space directions: the face looks toward -Y, Z is up, +X is the actor's left.
@@ -198,6 +204,10 @@ pub struct Found {
     /// 0 when not found; else how central the point is in its sphere and how well the
     /// sphere is covered by the scan.
     pub confidence: f32,
+    /// Whether its sphere was placed by the midline profile below the nose (a lip or chin
+    /// point where the jaw put it) rather than by the template's pose: such a point says
+    /// nothing about the pose.
+    pub placed_by_profile: bool,
 }
 
 /// What the search reads off the aligned scan.
@@ -245,6 +255,12 @@ pub fn find(scan: &AlignedScan, template: &Template, guess: &Similarity) -> Vec<
         }
         tip
     });
+    // The lips and the chin are found where the midline profile shows them, not where the
+    // template has them: an open jaw moves them centimetres.
+    let lower_midline = nose_tip
+        .as_ref()
+        .filter(|tip| tip.vertex.is_some())
+        .map(|tip| LowerMidline::read(scan, &frame, tip.position));
     template
         .fiducials
         .iter()
@@ -253,13 +269,21 @@ pub fn find(scan: &AlignedScan, template: &Template, guess: &Similarity) -> Vec<
             if rule == Rule::NoseTip {
                 return nose_tip.clone();
             }
+            let centre = frame.centre(fiducial.position);
+            let placed = lower_midline
+                .as_ref()
+                .and_then(|midline| midline.place(&fiducial.name, centre, template, &frame));
             let search = Search {
                 scan,
                 frame: &frame,
-                centre: frame.centre(fiducial.position),
+                centre: placed.unwrap_or(centre),
                 radius: frame.radius(radius),
             };
-            Some(search.run(&fiducial.name, rule, &concavity))
+            let found = search.run(&fiducial.name, rule, &concavity);
+            Some(Found {
+                placed_by_profile: placed.is_some(),
+                ..found
+            })
         })
         .collect()
 }
@@ -361,7 +385,7 @@ impl Search<'_> {
                 self.weigh(&candidates, midline, |v| self.height(v, back))
             }
             Rule::Concave { toward: None, .. } => {
-                let (share, spread) = concavity_scale(&candidates, concavity);
+                let (share, spread) = self.concavity_scale(&candidates, midline, concavity);
                 let softness = CONCAVITY_SOFTNESS * spread;
                 self.weigh(&candidates, midline, |v| {
                     (share - concavity[v as usize]) / softness
@@ -370,7 +394,7 @@ impl Search<'_> {
             Rule::Concave {
                 toward: Some(side), ..
             } => {
-                let (share, spread) = concavity_scale(&candidates, concavity);
+                let (share, spread) = self.concavity_scale(&candidates, midline, concavity);
                 let softness = CONCAVE_SHARE_SOFTNESS * spread;
                 let side = self.frame.direction(side);
                 self.weigh(&candidates, midline, |v| {
@@ -404,18 +428,42 @@ impl Search<'_> {
         midline: bool,
         score: impl Fn(u32) -> f32,
     ) -> Vec<Weighted> {
-        let band = self.frame.radius(MIDLINE_BAND);
         candidates
             .iter()
-            .map(|&v| {
-                let p = self.position(v);
-                let mut edges = soft::ln_taper(p.distance(self.centre), self.radius, EDGE_FADE);
-                if midline {
-                    edges += soft::ln_taper(self.frame.off_midline(p), band, EDGE_FADE);
-                }
-                (v, score(v) + edges)
-            })
+            .map(|&v| (v, score(v) + self.ln_edges(v, midline)))
             .collect()
+    }
+
+    /// The log-weight of the search region's smooth edges at `vertex`: the sphere's, and the
+    /// midline band's.
+    fn ln_edges(&self, vertex: u32, midline: bool) -> f32 {
+        let p = self.position(vertex);
+        let mut edges = soft::ln_taper(p.distance(self.centre), self.radius, EDGE_FADE);
+        if midline {
+            let band = self.frame.radius(MIDLINE_BAND);
+            edges += soft::ln_taper(self.frame.off_midline(p), band, EDGE_FADE);
+        }
+        edges
+    }
+
+    /// The concavity at the [`CONCAVE_SHARE`] quantile of the candidates, and its spread
+    /// (the median less that, kept above zero). Each candidate counts as much as the
+    /// region's edges let it, and the quantiles are read between values: a vertex entering
+    /// the sphere enters the quantile gradually. A count of whole vertices made the point
+    /// jump when one crossed the sphere (a mouth corner moved 0.6 mm on the ICT head with
+    /// its coordinates rounded anew).
+    fn concavity_scale(&self, candidates: &[u32], midline: bool, concavity: &[f32]) -> (f32, f32) {
+        let mut weighted: Vec<(f32, f32)> = candidates
+            .iter()
+            .map(|&v| (concavity[v as usize], self.ln_edges(v, midline).exp()))
+            .filter(|&(_, w)| w > 0.0)
+            .collect();
+        weighted.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let Some(share) = weighted_quantile(&weighted, CONCAVE_SHARE) else {
+            return (0.0, 1.0);
+        };
+        let median = weighted_quantile(&weighted, 0.5).unwrap_or(share);
+        (share, (median - share).max(f32::EPSILON))
     }
 
     fn position(&self, vertex: u32) -> Vec3 {
@@ -439,6 +487,7 @@ impl Search<'_> {
             vertex: Some(vertex),
             position,
             confidence: (1.0 - 0.5 * offset * offset) * coverage,
+            placed_by_profile: false,
         }
     }
 }
@@ -449,6 +498,7 @@ fn not_found(name: &str, position: Vec3) -> Found {
         vertex: None,
         position,
         confidence: 0.0,
+        placed_by_profile: false,
     }
 }
 
@@ -500,17 +550,29 @@ fn most_along(scan: &AlignedScan, vertices: &[u32], direction: Vec3) -> Option<u
     })
 }
 
-/// The concavity at the [`CONCAVE_SHARE`] quantile of `candidates`, and its spread (the
-/// median less that), kept above zero.
-fn concavity_scale(candidates: &[u32], concavity: &[f32]) -> (f32, f32) {
-    let mut values: Vec<f32> = candidates.iter().map(|&v| concavity[v as usize]).collect();
-    if values.is_empty() {
-        return (0.0, 1.0);
+/// The `q` quantile of `sorted` (value, weight) pairs, sorted by value: each value stands at
+/// the middle of its weight's stretch of the cumulative weight, and the quantile is
+/// interpolated between the two values around `q` of the total. None when no weight.
+fn weighted_quantile(sorted: &[(f32, f32)], q: f32) -> Option<f32> {
+    let total: f32 = sorted.iter().map(|&(_, w)| w).sum();
+    if sorted.is_empty() || total <= 0.0 {
+        return None;
     }
-    values.sort_by(f32::total_cmp);
-    let at = |q: f32| values[((values.len() - 1) as f32 * q).round() as usize];
-    let share = at(CONCAVE_SHARE);
-    (share, (at(0.5) - share).max(f32::EPSILON))
+    let target = q * total;
+    let mut before = 0.0;
+    let mut previous: Option<(f32, f32)> = None;
+    for &(value, weight) in sorted {
+        let at = before + 0.5 * weight;
+        if at >= target {
+            return Some(match previous {
+                Some((v0, a0)) if at > a0 => v0 + (value - v0) * (target - a0) / (at - a0),
+                _ => value,
+            });
+        }
+        previous = Some((value, at));
+        before += weight;
+    }
+    previous.map(|(value, _)| value)
 }
 
 /// The log-gate of "the surface at this vertex faces along `direction`" (either side: the
