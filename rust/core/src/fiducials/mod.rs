@@ -95,7 +95,18 @@ enum Rule {
     /// mean curvature), the one farthest `toward` a side when the definition names one (the
     /// mouth corner is the fissure's most lateral point, the subnasale the top of the
     /// lip's junction with the columella), else the most concave.
-    Concave { midline: bool, toward: Option<Vec3> },
+    Concave {
+        midline: bool,
+        toward: Option<Toward>,
+    },
+}
+
+/// The side a [`Rule::Concave`] point lies toward, and how strongly: a candidate that far
+/// farther out weighs e times more.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Toward {
+    direction: Vec3,
+    softness: f32,
 }
 
 /// The rule and the search radius (metres) of a fiducial, by name. Radii are about half the
@@ -116,6 +127,24 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
         facing: true,
     };
     let concave = |midline, toward| Rule::Concave { midline, toward };
+    let farthest = |direction| {
+        Some(Toward {
+            direction,
+            softness: SIDE_SOFTNESS,
+        })
+    };
+    // The inner eye corner leans toward the midline, gently: the most concave point alone
+    // sat 3 mm lateral of the canthus, on the lid's fold over the eyeball (on ICT faces and
+    // on scans of the template itself; bench/accuracy/bias.py), and the most medial of the
+    // most concave points (the mouth corner's softness) on the nose's side wall. Synthetic
+    // headline 4.63 -> 4.44% (points 39/42 6.0/5.6 -> 4.6/4.7%); 4 and 10 mm gave 4.45 and
+    // 4.48%.
+    let medially = |direction| {
+        Some(Toward {
+            direction,
+            softness: CANTHUS_SIDE_SOFTNESS,
+        })
+    };
     Some(match name {
         "prn" => (Rule::NoseTip, 0.0),
         "g" => (forward(true), 0.012),
@@ -134,12 +163,12 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
         "n" => (Rule::Deepest, 0.012),
         "sto" => (Rule::Deepest, 0.005),
         "sl" => (Rule::Deepest, 0.007),
-        "sn" => (concave(true, Some(UP)), 0.006),
-        // The most medial of the most concave points lands on the nose's side wall; the
-        // most concave point itself is the better inner corner (measured on bench/accuracy).
-        "en_L" | "en_R" | "ex_L" | "ex_R" => (concave(false, None), 0.009),
-        "ch_L" => (concave(false, Some(LEFT)), 0.008),
-        "ch_R" => (concave(false, Some(-LEFT)), 0.008),
+        "sn" => (concave(true, farthest(UP)), 0.006),
+        "en_L" => (concave(false, medially(-LEFT)), 0.009),
+        "en_R" => (concave(false, medially(LEFT)), 0.009),
+        "ex_L" | "ex_R" => (concave(false, None), 0.009),
+        "ch_L" => (concave(false, farthest(LEFT)), 0.008),
+        "ch_R" => (concave(false, farthest(-LEFT)), 0.008),
         _ => return None,
     })
 }
@@ -176,6 +205,9 @@ const CONCAVE_SHARE_SOFTNESS: f32 = 0.15;
 /// looser than [`HEIGHT_SOFTNESS`]: a vertex at the edge of the concave share, in or out by
 /// a rounding, must not carry the point with it when it lies a few millimetres farther out.
 const SIDE_SOFTNESS: f32 = 0.002;
+
+/// The softness of the inner eye corner's lean toward the midline (see [`rule_of`]).
+const CANTHUS_SIDE_SOFTNESS: f32 = 0.006;
 
 /// The outer share of a search sphere's radius (and of the midline band's half-width) over
 /// which candidates fade out rather than drop out.
@@ -392,15 +424,17 @@ impl Search<'_> {
                 })
             }
             Rule::Concave {
-                toward: Some(side), ..
+                toward: Some(toward),
+                ..
             } => {
                 let (share, spread) = self.concavity_scale(&candidates, midline, concavity);
                 let softness = CONCAVE_SHARE_SOFTNESS * spread;
-                let side = self.frame.direction(side);
+                let side = self.frame.direction(toward.direction);
+                let side_softness = self.frame.radius(toward.softness);
                 self.weigh(&candidates, midline, |v| {
                     let among = (share - concavity[v as usize]) / softness;
                     let out = (self.position(v) - self.centre).dot(side);
-                    soft::ln_sigmoid(among) + out / self.frame.radius(SIDE_SOFTNESS)
+                    soft::ln_sigmoid(among) + out / side_softness
                 })
             }
         };
