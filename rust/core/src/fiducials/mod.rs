@@ -167,8 +167,11 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
         "en_L" => (concave(false, medially(-LEFT)), 0.009),
         "en_R" => (concave(false, medially(LEFT)), 0.009),
         "ex_L" | "ex_R" => (concave(false, None), 0.009),
-        "ch_L" => (concave(false, farthest(LEFT)), 0.008),
-        "ch_R" => (concave(false, farthest(-LEFT)), 0.008),
+        // A smile widens the mouth past an 8 mm sphere's reach (its corners were found 3 mm
+        // medial); 10 mm: synthetic headline 4.44 -> 4.23% (mild smile 4.71 -> 4.27%),
+        // james 4.32 -> 4.34%; 12 mm reached the cheek (4.38%, james 4.77%).
+        "ch_L" => (concave(false, farthest(LEFT)), 0.010),
+        "ch_R" => (concave(false, farthest(-LEFT)), 0.010),
         _ => return None,
     })
 }

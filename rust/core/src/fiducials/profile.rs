@@ -59,9 +59,10 @@ const CHIN_FALL: f32 = 0.005;
 /// A sphere that follows another feature's move (the mouth corners the stomion's, the
 /// menton the pogonion's) moves by what that move exceeds this (template metres). On a
 /// closed mouth the template's spheres are right within it; an open jaw moves the corners
-/// 5-12 mm. Following every millimetre put the mouth corner's sphere where its rule is
-/// unsteady: on the ICT head with its coordinates rounded anew the corner moved 0.66% of
-/// the head's radius (0.36% with this slack, 0.18% unguided; tests/stability_ict.rs).
+/// 5-12 mm. Following every millimetre was less accurate (synthetic headline 4.37% against
+/// 4.23%) and less steady: on the ICT head with its coordinates rounded anew the mouth
+/// corner moved 0.38% of the head's radius, against 0.20% with this slack
+/// (tests/stability_ict.rs; with the 8 mm corner spheres of before, 0.66% against 0.36%).
 const FOLLOWER_SLACK: f32 = 0.003;
 
 /// A sphere is moved by at most this much (template metres); a larger move means the profile
