@@ -101,8 +101,8 @@ enum Rule {
     },
 }
 
-/// The side a [`Rule::Concave`] point lies toward, and how strongly: a candidate that far
-/// farther out weighs e times more.
+/// The side a [`Rule::Concave`] point lies toward, and how strongly: `softness` is how much
+/// farther out (template metres) a candidate must lie to weigh e times more.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Toward {
     direction: Vec3,
@@ -485,10 +485,8 @@ impl Search<'_> {
 
     /// The concavity at the [`CONCAVE_SHARE`] quantile of the candidates, and its spread
     /// (the median less that, kept above zero). Each candidate counts as much as the
-    /// region's edges let it, and the quantiles are read between values: a vertex entering
-    /// the sphere enters the quantile gradually. A count of whole vertices made the point
-    /// jump when one crossed the sphere (a mouth corner moved 0.6 mm on the ICT head with
-    /// its coordinates rounded anew).
+    /// region's edges let it, and the quantiles are read between values, so that a vertex
+    /// entering the sphere enters the quantile gradually, not at once as a whole vertex.
     fn concavity_scale(&self, candidates: &[u32], midline: bool, concavity: &[f32]) -> (f32, f32) {
         let mut weighted: Vec<(f32, f32)> = candidates
             .iter()
@@ -639,6 +637,21 @@ fn smoothed_mean_curvature(scan: &AlignedScan) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_weighted_quantile_is_read_between_values_and_moves_with_the_weights() {
+        let even = [(1.0, 1.0), (2.0, 1.0), (3.0, 1.0), (4.0, 1.0)];
+        // The values stand at 0.5, 1.5, 2.5 and 3.5 of the total 4.
+        assert_eq!(weighted_quantile(&even, 0.5), Some(2.5));
+        assert_eq!(weighted_quantile(&even, 0.0), Some(1.0));
+        assert_eq!(weighted_quantile(&even, 1.0), Some(4.0));
+        // A candidate fading in at the region's edge moves the quantile a little, not a step.
+        let faint = [(0.0, 1e-4), (1.0, 1.0), (2.0, 1.0), (3.0, 1.0), (4.0, 1.0)];
+        let moved = weighted_quantile(&faint, 0.5).unwrap();
+        assert!((moved - 2.5).abs() < 1e-3, "{moved}");
+        assert_eq!(weighted_quantile(&[], 0.5), None);
+        assert_eq!(weighted_quantile(&[(1.0, 0.0)], 0.5), None);
+    }
 
     #[test]
     fn every_builtin_fiducial_has_a_rule() {

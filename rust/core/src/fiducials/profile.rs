@@ -19,9 +19,10 @@
 //! own; counted from the top, or from the bottom, the names would then slip by two.
 //!
 //! Each lower-face sphere is then moved to its feature ([`guide`]): the midline points' onto
-//! the profile, the mouth corners' to the stomion's height (the corners lie where the lips
-//! part), the menton's by the pogonion's move. The subnasale and the upper lip keep their
-//! spheres: they move with the skull, not the jaw.
+//! the profile, the mouth corners' by the stomion's move in height (the corners lie where
+//! the lips part), the menton's by the pogonion's, both less a slack ([`FOLLOWER_SLACK`]).
+//! The subnasale and the upper lip keep their spheres: they move with the skull, not the
+//! jaw.
 
 use glam::Vec3;
 
@@ -47,8 +48,8 @@ const SMOOTHING: f32 = 0.001;
 
 /// How far (template metres) the smoothed profile must turn back from an extreme for the
 /// extreme to count. A closed mouth's parting can be a notch of a few tenths of a millimetre
-/// in the profile when the upper lip overhangs the lower; 0.3 mm missed 2 of 36 synthetic
-/// scans' stomion, 0.2 mm none (of 60).
+/// in the profile when the upper lip overhangs the lower. In a prototype on bench/accuracy's
+/// synthetic scans, 0.3 mm missed the stomion on 2 of 36 and 0.2 mm on none of 60.
 const PERSISTENCE: f32 = 0.0002;
 
 /// How far (template metres) the profile must fall below the chin's ridge for that ridge to
@@ -132,8 +133,7 @@ impl LowerMidline {
 /// The profile feature whose height places a fiducial's sphere, if any.
 fn guide(name: &str) -> Option<&'static str> {
     Some(match name {
-        "sto" => "sto",
-        "ch_L" | "ch_R" => "sto",
+        "sto" | "ch_L" | "ch_R" => "sto",
         "li" => "li",
         "sl" => "sl",
         "pg" | "me" => "pg",
