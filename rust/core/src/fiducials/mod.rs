@@ -127,10 +127,10 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
         facing: true,
     };
     let concave = |midline, toward| Rule::Concave { midline, toward };
-    let farthest = |direction| {
+    let toward = |direction, softness| {
         Some(Toward {
             direction,
-            softness: SIDE_SOFTNESS,
+            softness,
         })
     };
     // The inner eye corner leans toward the midline, gently: the most concave point alone
@@ -139,12 +139,8 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
     // most concave points (the mouth corner's softness) on the nose's side wall. Synthetic
     // headline 4.63 -> 4.44% (points 39/42 6.0/5.6 -> 4.6/4.7%); 4 and 10 mm gave 4.45 and
     // 4.48%.
-    let medially = |direction| {
-        Some(Toward {
-            direction,
-            softness: CANTHUS_SIDE_SOFTNESS,
-        })
-    };
+    let medially = |direction| toward(direction, CANTHUS_SIDE_SOFTNESS);
+    let farthest = |direction| toward(direction, SIDE_SOFTNESS);
     Some(match name {
         "prn" => (Rule::NoseTip, 0.0),
         "g" => (forward(true), 0.012),
@@ -397,13 +393,19 @@ impl Search<'_> {
                 | Rule::Concave { midline: true, .. }
         );
         let candidates = self.vertices(midline);
+        // The region's soft edges, once per candidate: the rule's weights and the concave
+        // share both read them.
+        let edges: Vec<f32> = candidates
+            .iter()
+            .map(|&v| self.ln_edges(v, midline))
+            .collect();
         let weighted: Vec<Weighted> = match rule {
             Rule::NoseTip => unreachable!("the nose tip has its own search"),
             Rule::Prominent {
                 direction, facing, ..
             } => {
                 let direction = self.frame.direction(direction);
-                self.weigh(&candidates, midline, |v| {
+                self.weigh(&candidates, &edges, |v| {
                     // Convex first: a fold in front of the feature does not count.
                     let curvature = &self.scan.curvature[v as usize];
                     let convex = soft::ln_sigmoid(curvature.mean() / CONVEX_SOFTNESS);
@@ -417,12 +419,12 @@ impl Search<'_> {
             }
             Rule::Deepest => {
                 let back = -self.frame.direction(FORWARD);
-                self.weigh(&candidates, midline, |v| self.height(v, back))
+                self.weigh(&candidates, &edges, |v| self.height(v, back))
             }
             Rule::Concave { toward: None, .. } => {
-                let (share, spread) = self.concavity_scale(&candidates, midline, concavity);
+                let (share, spread) = concavity_scale(&candidates, &edges, concavity);
                 let softness = CONCAVITY_SOFTNESS * spread;
-                self.weigh(&candidates, midline, |v| {
+                self.weigh(&candidates, &edges, |v| {
                     (share - concavity[v as usize]) / softness
                 })
             }
@@ -430,11 +432,11 @@ impl Search<'_> {
                 toward: Some(toward),
                 ..
             } => {
-                let (share, spread) = self.concavity_scale(&candidates, midline, concavity);
+                let (share, spread) = concavity_scale(&candidates, &edges, concavity);
                 let softness = CONCAVE_SHARE_SOFTNESS * spread;
                 let side = self.frame.direction(toward.direction);
                 let side_softness = self.frame.radius(toward.softness);
-                self.weigh(&candidates, midline, |v| {
+                self.weigh(&candidates, &edges, |v| {
                     let among = (share - concavity[v as usize]) / softness;
                     let out = (self.position(v) - self.centre).dot(side);
                     soft::ln_sigmoid(among) + out / side_softness
@@ -457,17 +459,18 @@ impl Search<'_> {
         (self.position(vertex) - self.centre).dot(direction) / self.frame.radius(HEIGHT_SOFTNESS)
     }
 
-    /// The candidates with their log-weights: the rule's `score` and the smooth edges of the
-    /// sphere (and of the midline band).
+    /// The candidates with their log-weights: the rule's `score` plus the region's soft
+    /// `edges` (the log-weight at each candidate, in order).
     fn weigh(
         &self,
         candidates: &[u32],
-        midline: bool,
+        edges: &[f32],
         score: impl Fn(u32) -> f32,
     ) -> Vec<Weighted> {
         candidates
             .iter()
-            .map(|&v| (v, score(v) + self.ln_edges(v, midline)))
+            .zip(edges)
+            .map(|(&v, &edge)| (v, score(v) + edge))
             .collect()
     }
 
@@ -481,24 +484,6 @@ impl Search<'_> {
             edges += soft::ln_taper(self.frame.off_midline(p), band, EDGE_FADE);
         }
         edges
-    }
-
-    /// The concavity at the [`CONCAVE_SHARE`] quantile of the candidates, and its spread
-    /// (the median less that, kept above zero). Each candidate counts as much as the
-    /// region's edges let it, and the quantiles are read between values, so that a vertex
-    /// entering the sphere enters the quantile gradually, not at once as a whole vertex.
-    fn concavity_scale(&self, candidates: &[u32], midline: bool, concavity: &[f32]) -> (f32, f32) {
-        let mut weighted: Vec<(f32, f32)> = candidates
-            .iter()
-            .map(|&v| (concavity[v as usize], self.ln_edges(v, midline).exp()))
-            .filter(|&(_, w)| w > 0.0)
-            .collect();
-        weighted.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let Some(share) = weighted_quantile(&weighted, CONCAVE_SHARE) else {
-            return (0.0, 1.0);
-        };
-        let median = weighted_quantile(&weighted, 0.5).unwrap_or(share);
-        (share, (median - share).max(f32::EPSILON))
     }
 
     fn position(&self, vertex: u32) -> Vec3 {
@@ -583,6 +568,26 @@ fn most_along(scan: &AlignedScan, vertices: &[u32], direction: Vec3) -> Option<u
         let (pa, pb) = (positions[a as usize], positions[b as usize]);
         pa.dot(direction).total_cmp(&pb.dot(direction))
     })
+}
+
+/// The concavity at the [`CONCAVE_SHARE`] quantile of the candidates, and its spread (the
+/// median less that, kept above zero). Each candidate counts as much as the region's soft
+/// edges (`edges`, log-weights) let it, and the quantiles are read between values, so that
+/// a vertex entering the sphere enters the quantile gradually, not at once as a whole
+/// vertex.
+fn concavity_scale(candidates: &[u32], edges: &[f32], concavity: &[f32]) -> (f32, f32) {
+    let mut weighted: Vec<(f32, f32)> = candidates
+        .iter()
+        .zip(edges)
+        .map(|(&v, &edge)| (concavity[v as usize], edge.exp()))
+        .filter(|&(_, w)| w > 0.0)
+        .collect();
+    weighted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let Some(share) = weighted_quantile(&weighted, CONCAVE_SHARE) else {
+        return (0.0, 1.0);
+    };
+    let median = weighted_quantile(&weighted, 0.5).unwrap_or(share);
+    (share, (median - share).max(f32::EPSILON))
 }
 
 /// The `q` quantile of `sorted` (value, weight) pairs, sorted by value: each value stands at
