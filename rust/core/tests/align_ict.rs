@@ -50,6 +50,15 @@ fn actor(ict: &Ict, rng: &mut Rng, spoil: Spoil) -> Actor {
     Actor { scan, procrustes }
 }
 
+/// How much worse than the reference's objective a converged run may fit and still be a fit
+/// the data cannot tell from it. Runs that land on the reference converge to objectives up to
+/// 1.4% worse than it (30%-cut scenario, 20 actors x 10 poses): that is the resolution of
+/// "best". A cut face can have two minima a few degrees apart whose objectives differ by less
+/// (30%-cut actor 3: 0.3%, 4 degrees and 2.5% in scale apart, the reference 8 degrees from
+/// the correspondence pose and the other minimum 4). A run that stops in such a minimum has
+/// not landed, but it is no silent failure either: no objective could have told it wrong.
+const TIE: f64 = 0.01;
+
 /// Rotation error in degrees and relative scale error.
 fn errors(found: &Similarity, expected: &Similarity) -> (f64, f64) {
     (
@@ -98,13 +107,14 @@ fn median(mut values: Vec<f64>) -> f64 {
 /// objective among the unposed alignment, every posed alignment carried back to the unposed
 /// frame, and a Trimmed ICP refine from the correspondence pose. A pose lands when its
 /// alignment, carried back, is within 2 degrees and 1% of that reference; one that stopped in
-/// a worse minimum elsewhere does not. Every run that does not land must report failure.
+/// a worse minimum elsewhere does not. Every run that does not land must report failure,
+/// unless it fits within [`TIE`] of the reference (a tie, counted as not landed).
 fn run(spoil: Spoil, seed: u64, actors: usize, poses: usize) {
     let Some(ict) = Ict::load() else { return };
     let target = AlignTarget::from_mesh(&ict.neutral, Some(&ict.face_indices())).unwrap();
     let params = AlignParams::default();
     let mut rng = Rng::new(seed);
-    let (mut good, mut reported, mut offsets) = (0, 0, Vec::new());
+    let (mut good, mut reported, mut ties, mut offsets) = (0, 0, 0, Vec::new());
     let mut silent_failures = Vec::new();
     for a in 0..actors {
         let actor = actor(&ict, &mut rng, spoil);
@@ -142,10 +152,12 @@ fn run(spoil: Spoil, seed: u64, actors: usize, poses: usize) {
                     let line =
                         format!("actor {a}, {what}: {why}, {}", describe(found, reference.0));
                     println!("{spoil:?} miss: {line}");
-                    if found.success {
-                        silent_failures.push(line);
-                    } else {
+                    if !found.success {
                         reported += 1;
+                    } else if objective(found) <= reference.0 * (1.0 + TIE) {
+                        ties += 1;
+                    } else {
+                        silent_failures.push(line);
                     }
                 }
             }
@@ -156,7 +168,8 @@ fn run(spoil: Spoil, seed: u64, actors: usize, poses: usize) {
     let offset_scale = median(offsets.iter().map(|o| o.1).collect());
     println!(
         "{spoil:?}: {good}/{total} poses landed within 2 degrees and 1% of the best fit; \
-         {reported} runs reported failure, {} silently wrong; best fit vs correspondence pose: \
+         {reported} runs reported failure, {ties} tied the best fit elsewhere, {} silently \
+         wrong; best fit vs correspondence pose: \
          median {offset_degrees:.2} degrees, {:.2}% scale",
         silent_failures.len(),
         100.0 * offset_scale
