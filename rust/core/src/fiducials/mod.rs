@@ -22,8 +22,9 @@
 //! the next round's spheres, placed by those, moved the rest.
 //!
 //! Below the nose the spheres of the lips, the chin and the mouth corners are placed by the
-//! face's midline profile ([`profile`]) when it shows the whole chain of those features: an
-//! open jaw moves them a centimetre or more from where the template's pose puts them.
+//! face's midline profile ([`profile`]) when it shows the chain of those features from the
+//! subnasale down: an open jaw moves them a centimetre or more from where the template's pose
+//! puts them.
 //!
 //! A fiducial whose sphere holds too little of the scan (a hole, a cut-off chin) is reported
 //! as not found, with zero confidence, and later stages leave it out.
@@ -291,7 +292,7 @@ pub fn find(scan: &AlignedScan, template: &Template, guess: &Similarity) -> Vec<
     let lower_midline = nose_tip
         .as_ref()
         .filter(|tip| tip.vertex.is_some())
-        .map(|tip| LowerMidline::read(scan, &frame, tip.position));
+        .map(|tip| LowerMidline::read(scan, &frame, template, tip.position));
     template
         .fiducials
         .iter()

@@ -12,11 +12,14 @@
 //! So the profile is read first, as the scan's cross-section by the midline plane: how far
 //! forward the surface is at each height, smoothed against the scanner's noise. Its
 //! alternating ridges and valleys (each counted once the profile has turned back by
-//! [`PERSISTENCE`]) are named only when the whole chain shows, the nose tip and the six
-//! features, and the profile falls away under the chin. A part of the chain does not say
-//! which part it is: below the nose the upper lip often slopes back without a valley at the
-//! subnasale or a ridge at the upper lip (james), and a receding chin makes no ridge of its
-//! own; counted from the top, or from the bottom, the names would then slip by two.
+//! [`PERSISTENCE`]) are named top down from the subnasale, the chin only when the profile
+//! falls away under it. The whole chain, the nose tip and the six features, names itself. A
+//! part of the chain does not say which part it is: below the nose the upper lip often
+//! slopes back without a valley at the subnasale or a ridge at the upper lip (james), and a
+//! receding chin makes no ridge of its own; counted from the top, or from the bottom, the
+//! names would then slip by two. So a part is named only when its first valley lies at the
+//! depth below the tip of the template's subnasale rather than of its stomion
+//! ([`Profile::named_features`]).
 //!
 //! Each lower-face sphere is then moved to its feature ([`guide`]): the midline points' onto
 //! the profile, the mouth corners' by the stomion's move in height (the corners lie where
@@ -78,12 +81,17 @@ pub struct LowerMidline {
 
 impl LowerMidline {
     /// Reads the profile below `tip` (the nose tip found).
-    pub fn read(scan: &AlignedScan, frame: &Frame, tip: Vec3) -> Self {
+    pub fn read(scan: &AlignedScan, frame: &Frame, template: &Template, tip: Vec3) -> Self {
+        let Some(depths) = ValleyDepths::of(template, frame) else {
+            return Self {
+                features: Vec::new(),
+            };
+        };
         let features = Profile::cross_section(scan, frame, tip)
             .map(|profile| {
                 let profile = profile.smoothed(frame.radius(SMOOTHING));
                 profile
-                    .named_features(frame)
+                    .named_features(frame, &depths)
                     .into_iter()
                     .map(|(name, k)| {
                         let (height, forward) = profile.point_at(k);
@@ -139,6 +147,31 @@ fn guide(name: &str) -> Option<&'static str> {
         "pg" | "me" => "pg",
         _ => return None,
     })
+}
+
+/// How far below the nose tip (scan units, along the template's up) the template has its
+/// subnasale and its stomion: which of the two a profile's first valley below the tip is.
+struct ValleyDepths {
+    subnasale: f32,
+    stomion: f32,
+}
+
+impl ValleyDepths {
+    fn of(template: &Template, frame: &Frame) -> Option<Self> {
+        let height = |name: &str| template.fiducial(name).map(|f| f.position.dot(UP));
+        let tip = height("prn")?;
+        let below_tip = |name: &str| height(name).map(|h| frame.radius(tip - h));
+        Some(Self {
+            subnasale: below_tip("sn")?,
+            stomion: below_tip("sto")?,
+        })
+    }
+
+    /// Whether a valley `depth` below the tip lies nearer the subnasale's depth than the
+    /// stomion's.
+    fn nearer_subnasale(&self, depth: f32) -> bool {
+        (depth - self.subnasale).abs() <= (depth - self.stomion).abs()
+    }
 }
 
 /// How far forward the midline section is at heights `top`, `top - step`, ... .
@@ -222,26 +255,48 @@ impl Profile {
         }
     }
 
-    /// The features with their steps: none unless the profile shows the whole chain, from
-    /// the nose tip to the chin, and falls away below the chin (the chin is on the scan).
-    fn named_features(&self, frame: &Frame) -> Vec<(&'static str, usize)> {
+    /// The features with their steps, named top down from the subnasale.
+    ///
+    /// The whole chain, the nose tip and six features, names itself. A part of it does not
+    /// say which part it is, and is named only when its first valley below the tip lies
+    /// nearer the template's subnasale depth than its stomion's: then what is missing is the
+    /// lower end (a receding chin makes no ridge, a scan may end at the chin). A deeper first
+    /// valley is the stomion under an upper lip sloping back from the nose with no subnasale
+    /// valley or upper-lip ridge (james), and that chain is left unnamed: named from the
+    /// stomion down, james's eye corners were found 1.6 mm worse (the rounds' fit leaves
+    /// points the profile placed out, and james's pose then rests on its upper face alone)
+    /// and its 17-67 mean went from 4.34 to 5.49%. None either when the profile shows more
+    /// extremes than there are features (a ripple the persistence let through, a beard).
+    /// The chin is named only when the profile falls away below it: a scan cut off at the
+    /// chin ends on its front or on the way up to it.
+    fn named_features(&self, frame: &Frame, depths: &ValleyDepths) -> Vec<(&'static str, usize)> {
         let extremes = self.extremes(frame);
-        if extremes.len() != 1 + FEATURES.len() {
+        let Some(&valley) = extremes.get(1) else {
+            return Vec::new();
+        };
+        let whole = extremes.len() == 1 + FEATURES.len();
+        if !whole && !depths.nearer_subnasale(valley as f32 * self.step) {
             return Vec::new();
         }
-        let chin = extremes[FEATURES.len()];
-        let below_chin = self.forward[chin..]
-            .iter()
-            .copied()
-            .fold(f32::INFINITY, f32::min);
-        if below_chin > self.forward[chin] - frame.radius(CHIN_FALL) {
+        let below_tip = &extremes[1..];
+        if below_tip.len() > FEATURES.len() {
             return Vec::new();
         }
-        FEATURES
+        let mut named: Vec<(&'static str, usize)> = FEATURES
             .iter()
             .copied()
-            .zip(extremes[1..].iter().copied())
-            .collect()
+            .zip(below_tip.iter().copied())
+            .collect();
+        if let Some(&("pg", chin)) = named.last() {
+            let below_chin = self.forward[chin..]
+                .iter()
+                .copied()
+                .fold(f32::INFINITY, f32::min);
+            if below_chin > self.forward[chin] - frame.radius(CHIN_FALL) {
+                named.pop();
+            }
+        }
+        named
     }
 
     /// The steps of the profile's alternating ridges and valleys, top down, starting with a
@@ -387,10 +442,24 @@ mod tests {
         (75.0, -33.0),
     ];
 
+    /// The template's valleys as deep below the tip as [`WHOLE_CHAIN`]'s.
+    const DEPTHS: ValleyDepths = ValleyDepths {
+        subnasale: 0.020,
+        stomion: 0.032,
+    };
+
+    fn named(knots: &[(f32, f32)]) -> Vec<&'static str> {
+        through(knots)
+            .named_features(&identity_frame(), &DEPTHS)
+            .into_iter()
+            .map(|(name, _)| name)
+            .collect()
+    }
+
     #[test]
     fn the_whole_chain_names_the_lower_face() {
         let profile = through(&WHOLE_CHAIN);
-        let named = profile.named_features(&identity_frame());
+        let named = profile.named_features(&identity_frame(), &DEPTHS);
         assert_eq!(named.len(), FEATURES.len(), "{named:?}");
         for (i, &(name, k)) in named.iter().enumerate() {
             assert_eq!(name, FEATURES[i]);
@@ -400,33 +469,45 @@ mod tests {
         }
     }
 
+    /// A profile along [`WHOLE_CHAIN`] that ends at `end` mm below the tip.
+    fn ending_at(end: f32) -> Vec<(f32, f32)> {
+        let last = through(&WHOLE_CHAIN).forward[(end / 0.5) as usize];
+        WHOLE_CHAIN
+            .iter()
+            .copied()
+            .filter(|&(d, _)| d < end)
+            .chain([(end, 1000.0 * last)])
+            .collect()
+    }
+
     #[test]
-    fn part_of_the_chain_names_nothing() {
-        // The upper lip sloping back from the nose with no valley or ridge (as on james).
+    fn a_chain_missing_its_lower_end_is_named_from_the_subnasale() {
+        // A scan ending on the chin's front, 2 mm below its ridge (not the fall under the
+        // chin), names all but the chin.
+        assert_eq!(named(&ending_at(58.0)), ["sn", "ls", "sto", "li", "sl"]);
+        // Ending on the way up to the chin, or a receding chin with no ridge of its own: the
+        // last extreme is the labiomental fold.
+        assert_eq!(named(&ending_at(50.0)), ["sn", "ls", "sto", "li", "sl"]);
+        // Ending below the lower lip.
+        assert_eq!(named(&ending_at(40.0)), ["sn", "ls", "sto", "li"]);
+    }
+
+    #[test]
+    fn a_chain_whose_first_valley_is_not_the_subnasale_names_nothing() {
+        // The upper lip sloping back from the nose with no valley or ridge (as on james):
+        // the first valley is the stomion, 32 mm below the tip.
         let sloping: Vec<(f32, f32)> = [(0.0, 0.0), (30.0, -14.0)]
             .into_iter()
             .chain(WHOLE_CHAIN[3..].iter().copied())
             .collect();
-        // A scan ending on the chin's front, 2 mm below its ridge (not the fall under the
-        // chin), or on the way up to the chin (the last extreme is the labiomental fold).
-        let ending_at = |end: f32| -> Vec<(f32, f32)> {
-            let last = through(&WHOLE_CHAIN).forward[(end / 0.5) as usize];
-            WHOLE_CHAIN
-                .iter()
-                .copied()
-                .filter(|&(d, _)| d < end)
-                .chain([(end, 1000.0 * last)])
-                .collect()
-        };
-        let cases = [
-            ("sloping upper lip", sloping),
-            ("ending on the chin", ending_at(58.0)),
-            ("ending above the chin", ending_at(50.0)),
-        ];
-        for (case, knots) in cases {
-            let named = through(&knots).named_features(&identity_frame());
-            assert!(named.is_empty(), "{case}: {named:?}");
-        }
+        assert!(named(&sloping).is_empty());
+        // More extremes than features: a ripple on the chin.
+        let rippled: Vec<(f32, f32)> = WHOLE_CHAIN[..7]
+            .iter()
+            .copied()
+            .chain([(60.0, -18.0), (63.0, -16.0), (70.0, -30.0), (75.0, -33.0)])
+            .collect();
+        assert!(named(&rippled).is_empty(), "{:?}", named(&rippled));
     }
 
     #[test]
