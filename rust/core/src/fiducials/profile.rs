@@ -82,16 +82,12 @@ pub struct LowerMidline {
 impl LowerMidline {
     /// Reads the profile below `tip` (the nose tip found).
     pub fn read(scan: &AlignedScan, frame: &Frame, template: &Template, tip: Vec3) -> Self {
-        let Some(depths) = ValleyDepths::of(template, frame) else {
-            return Self {
-                features: Vec::new(),
-            };
-        };
+        let depths = ValleyDepths::of(template, frame);
         let features = Profile::cross_section(scan, frame, tip)
             .map(|profile| {
                 let profile = profile.smoothed(frame.radius(SMOOTHING));
                 profile
-                    .named_features(frame, &depths)
+                    .named_features(frame, depths.as_ref())
                     .into_iter()
                     .map(|(name, k)| {
                         let (height, forward) = profile.point_at(k);
@@ -151,6 +147,7 @@ fn guide(name: &str) -> Option<&'static str> {
 
 /// How far below the nose tip (scan units, along the template's up) the template has its
 /// subnasale and its stomion: which of the two a profile's first valley below the tip is.
+/// None for a template without those fiducials, which then has only whole chains named.
 struct ValleyDepths {
     subnasale: f32,
     stomion: f32,
@@ -263,19 +260,24 @@ impl Profile {
     /// lower end (a receding chin makes no ridge, a scan may end at the chin). A deeper first
     /// valley is the stomion under an upper lip sloping back from the nose with no subnasale
     /// valley or upper-lip ridge (james), and that chain is left unnamed: named from the
-    /// stomion down, james's eye corners were found 1.6 mm worse (the rounds' fit leaves
+    /// stomion down, james's eye points (36-47) were placed 1.6 mm worse (the rounds' fit leaves
     /// points the profile placed out, and james's pose then rests on its upper face alone)
     /// and its 17-67 mean went from 4.34 to 5.49%. None either when the profile shows more
     /// extremes than there are features (a ripple the persistence let through, a beard).
     /// The chin is named only when the profile falls away below it: a scan cut off at the
     /// chin ends on its front or on the way up to it.
-    fn named_features(&self, frame: &Frame, depths: &ValleyDepths) -> Vec<(&'static str, usize)> {
+    fn named_features(
+        &self,
+        frame: &Frame,
+        depths: Option<&ValleyDepths>,
+    ) -> Vec<(&'static str, usize)> {
         let extremes = self.extremes(frame);
         let Some(&valley) = extremes.get(1) else {
             return Vec::new();
         };
         let whole = extremes.len() == 1 + FEATURES.len();
-        if !whole && !depths.nearer_subnasale(valley as f32 * self.step) {
+        let depth = valley as f32 * self.step;
+        if !whole && !depths.is_some_and(|d| d.nearer_subnasale(depth)) {
             return Vec::new();
         }
         let below_tip = &extremes[1..];
@@ -450,7 +452,7 @@ mod tests {
 
     fn named(knots: &[(f32, f32)]) -> Vec<&'static str> {
         through(knots)
-            .named_features(&identity_frame(), &DEPTHS)
+            .named_features(&identity_frame(), Some(&DEPTHS))
             .into_iter()
             .map(|(name, _)| name)
             .collect()
@@ -459,7 +461,7 @@ mod tests {
     #[test]
     fn the_whole_chain_names_the_lower_face() {
         let profile = through(&WHOLE_CHAIN);
-        let named = profile.named_features(&identity_frame(), &DEPTHS);
+        let named = profile.named_features(&identity_frame(), Some(&DEPTHS));
         assert_eq!(named.len(), FEATURES.len(), "{named:?}");
         for (i, &(name, k)) in named.iter().enumerate() {
             assert_eq!(name, FEATURES[i]);
@@ -490,6 +492,13 @@ mod tests {
         assert_eq!(named(&ending_at(50.0)), ["sn", "ls", "sto", "li", "sl"]);
         // Ending below the lower lip.
         assert_eq!(named(&ending_at(40.0)), ["sn", "ls", "sto", "li"]);
+    }
+
+    #[test]
+    fn a_template_without_subnasale_or_stomion_has_only_whole_chains_named() {
+        let without = |knots: &[(f32, f32)]| through(knots).named_features(&identity_frame(), None);
+        assert_eq!(without(&WHOLE_CHAIN).len(), FEATURES.len());
+        assert!(without(&ending_at(50.0)).is_empty());
     }
 
     #[test]
