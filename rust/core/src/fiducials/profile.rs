@@ -260,9 +260,9 @@ impl Profile {
     /// lower end (a receding chin makes no ridge, a scan may end at the chin). A deeper first
     /// valley is the stomion under an upper lip sloping back from the nose with no subnasale
     /// valley or upper-lip ridge (james), and that chain is left unnamed: named from the
-    /// stomion down, james's eye points (36-47) were placed 1.6 mm worse (the rounds' fit leaves
-    /// points the profile placed out, and james's pose then rests on its upper face alone)
-    /// and its 17-67 mean went from 4.34 to 5.49%. None either when the profile shows more
+    /// stomion down, james's eye points (36-47) were placed 1.6 mm worse (the rounds' fit
+    /// leaves points the profile placed out, and james's pose then rests on its upper face
+    /// alone) and its 17-67 mean went from 4.34 to 5.49%. None either when the profile shows more
     /// extremes than there are features (a ripple the persistence let through, a beard).
     /// The chin is named only when the profile falls away below it: a scan cut off at the
     /// chin ends on its front or on the way up to it.
@@ -272,16 +272,17 @@ impl Profile {
         depths: Option<&ValleyDepths>,
     ) -> Vec<(&'static str, usize)> {
         let extremes = self.extremes(frame);
-        let Some(&valley) = extremes.get(1) else {
+        // The first extreme is the nose tip, at the profile's top.
+        let below_tip = extremes.get(1..).unwrap_or_default();
+        let Some(&valley) = below_tip.first() else {
             return Vec::new();
         };
-        let whole = extremes.len() == 1 + FEATURES.len();
-        let depth = valley as f32 * self.step;
-        if !whole && !depths.is_some_and(|d| d.nearer_subnasale(depth)) {
+        if below_tip.len() > FEATURES.len() {
             return Vec::new();
         }
-        let below_tip = &extremes[1..];
-        if below_tip.len() > FEATURES.len() {
+        let whole = below_tip.len() == FEATURES.len();
+        let depth = valley as f32 * self.step;
+        if !whole && !depths.is_some_and(|d| d.nearer_subnasale(depth)) {
             return Vec::new();
         }
         let mut named: Vec<(&'static str, usize)> = FEATURES
