@@ -105,13 +105,18 @@ pub struct Topology {
 
 impl Topology {
     pub fn new(vertex_count: usize, triangles: &[[u32; 3]]) -> Self {
-        let (edges, edge_faces, face_edges) = build_edges(vertex_count, triangles);
-        let vertex_faces = Rows::from_pairs(
-            vertex_count,
-            triangles
-                .iter()
-                .enumerate()
-                .flat_map(|(f, t)| t.map(|v| (v, f as u32))),
+        // The edges and the vertices' faces are independent: one per core.
+        let ((edges, edge_faces, face_edges), vertex_faces) = rayon::join(
+            || build_edges(vertex_count, triangles),
+            || {
+                Rows::from_pairs(
+                    vertex_count,
+                    triangles
+                        .iter()
+                        .enumerate()
+                        .flat_map(|(f, t)| t.map(|v| (v, f as u32))),
+                )
+            },
         );
         Self {
             vertex_count,

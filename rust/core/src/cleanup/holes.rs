@@ -601,53 +601,128 @@ fn refine(context: &Context, patch: &mut Patch) {
 }
 
 /// Flips interior patch edges whose two opposite angles add up to more than pi (the
-/// Delaunay criterion), until none does or a round limit is reached. A flip that would make
-/// an edge the mesh already has (between two border vertices) is refused.
+/// Delaunay criterion) until none does, or until a flip budget runs out (on a curved patch
+/// flips need not settle). A flip that would make an edge the patch or the mesh already has
+/// (between two border vertices) is refused.
+///
+/// The patch's triangle adjacency is built once and follows every flip locally: a flip
+/// changes two triangles and queues the four sides around them, so a call costs one sort of
+/// the patch's sides and then time in proportion to the flips. (Sorting the sides again for
+/// every round of flips, once after each round of splits, was most of the refinement's time
+/// on a mouth opening.)
 fn relax(context: &Context, patch: &mut Patch) {
-    const MAX_FLIP_ROUNDS: usize = 20;
-    for _ in 0..MAX_FLIP_ROUNDS {
-        let mut flipped = false;
-        let sides = sorted_sides(&patch.triangles);
-        let mut present: Vec<[u32; 2]> = sides.iter().map(|&(e, _)| e).collect();
-        present.dedup();
-        // Edges made and unmade by this round's flips, over the ones it started with.
-        let (mut made, mut unmade) = (HashSet::new(), HashSet::new());
-        let exists = |edge: [u32; 2], made: &HashSet<[u32; 2]>, unmade: &HashSet<[u32; 2]>| {
-            made.contains(&edge)
-                || (!unmade.contains(&edge) && present.binary_search(&edge).is_ok())
-        };
-        let mut changed = vec![false; patch.triangles.len()];
-        for ([a, b], [f, g]) in interior_edges(&sides) {
-            if changed[f] || changed[g] {
-                continue;
-            }
-            let apex = |t: [u32; 3]| *t.iter().find(|&&v| v != a && v != b).expect("third vertex");
-            let (c, d) = (apex(patch.triangles[f]), apex(patch.triangles[g]));
-            let new_edge = [c.min(d), c.max(d)];
-            if c == d || exists(new_edge, &made, &unmade) || context.has_edge(c, d) {
-                continue;
-            }
-            let p = |v: u32| patch.position(v);
-            let angle = |o: u32| (p(a) - p(o)).angle_between(p(b) - p(o));
-            if angle(c) + angle(d) <= std::f32::consts::PI + 1e-4 {
-                continue;
-            }
-            // Keep f's orientation: f runs a -> b or b -> a; the new pair follows it.
-            let t = patch.triangles[f];
-            let k = t.iter().position(|&v| v == c).expect("apex of f");
-            let (from, to) = (t[(k + 1) % 3], t[(k + 2) % 3]);
-            patch.triangles[f] = [c, from, d];
-            patch.triangles[g] = [d, to, c];
-            made.remove(&[a, b]);
-            unmade.insert([a, b]);
-            unmade.remove(&new_edge);
-            made.insert(new_edge);
-            changed[f] = true;
-            changed[g] = true;
-            flipped = true;
-        }
-        if !flipped {
+    let sides = sorted_sides(&patch.triangles);
+    let mut adjacency = Adjacency::new(&patch.triangles, &sides);
+    // Edges made and unmade by the flips, over the ones the patch started with.
+    let mut present: Vec<[u32; 2]> = sides.iter().map(|&(e, _)| e).collect();
+    present.dedup();
+    let (mut made, mut unmade) = (HashSet::new(), HashSet::new());
+    let mut queue: Vec<(usize, usize)> = interior_edges(&sides)
+        .map(|(edge, [f, _])| (f, side_index(patch.triangles[f], edge)))
+        .collect();
+    queue.reverse();
+    let mut budget = 20 * queue.len();
+    while let Some((f, side)) = queue.pop() {
+        if budget == 0 {
             break;
+        }
+        let Some(g) = adjacency.across(f, side) else {
+            continue;
+        };
+        let t = patch.triangles[f];
+        let (a, b, c) = (t[side], t[(side + 1) % 3], t[(side + 2) % 3]);
+        let d = *patch.triangles[g]
+            .iter()
+            .find(|&&v| v != a && v != b)
+            .expect("third vertex");
+        let new_edge = edge_key(c, d);
+        if c == d
+            || made.contains(&new_edge)
+            || (!unmade.contains(&new_edge) && present.binary_search(&new_edge).is_ok())
+            || context.has_edge(c, d)
+        {
+            continue;
+        }
+        let p = |v: u32| patch.position(v);
+        let angle = |o: u32| (p(a) - p(o)).angle_between(p(b) - p(o));
+        if angle(c) + angle(d) <= std::f32::consts::PI + 1e-4 {
+            continue;
+        }
+        if !adjacency.flip(&mut patch.triangles, f, side, g) {
+            continue;
+        }
+        budget -= 1;
+        let old_edge = edge_key(a, b);
+        made.remove(&old_edge);
+        unmade.insert(old_edge);
+        unmade.remove(&new_edge);
+        made.insert(new_edge);
+        // The quad's four outer sides may no longer be Delaunay.
+        queue.extend([(f, 0), (f, 1), (g, 0), (g, 1)]);
+    }
+}
+
+/// Which side of triangle `t` (side k joins corners k and k + 1) is the undirected `edge`.
+fn side_index(t: [u32; 3], edge: [u32; 2]) -> usize {
+    (0..3)
+        .find(|&k| edge_key(t[k], t[(k + 1) % 3]) == edge)
+        .expect("the edge is a side of the triangle")
+}
+
+/// The triangle across each side of each patch triangle (none across the border).
+struct Adjacency {
+    across: Vec<[u32; 3]>,
+}
+
+impl Adjacency {
+    const NONE: u32 = u32::MAX;
+
+    fn new(triangles: &[[u32; 3]], sides: &[([u32; 2], usize)]) -> Self {
+        let mut across = vec![[Self::NONE; 3]; triangles.len()];
+        for (edge, [f, g]) in interior_edges(sides) {
+            across[f][side_index(triangles[f], edge)] = g as u32;
+            across[g][side_index(triangles[g], edge)] = f as u32;
+        }
+        Self { across }
+    }
+
+    fn across(&self, f: usize, side: usize) -> Option<usize> {
+        Some(self.across[f][side])
+            .filter(|&g| g != Self::NONE)
+            .map(|g| g as usize)
+    }
+
+    /// Flips the side `side` of triangle `f`, shared with `g`: f = (a, b, c) and
+    /// g = (b, a, d) become (c, a, d) and (d, b, c), orientation kept, and the triangles
+    /// around them follow. False (nothing changed) where `g` runs the side the same way as
+    /// `f`: the two are inconsistently oriented and a flip would not keep either's.
+    fn flip(&mut self, triangles: &mut [[u32; 3]], f: usize, side: usize, g: usize) -> bool {
+        let t = triangles[f];
+        let (a, b, c) = (t[side], t[(side + 1) % 3], t[(side + 2) % 3]);
+        let u = triangles[g];
+        let Some(sg) = (0..3).find(|&k| u[k] == b && u[(k + 1) % 3] == a) else {
+            return false;
+        };
+        let d = u[(sg + 2) % 3];
+        let (bc, ca) = (
+            self.across[f][(side + 1) % 3],
+            self.across[f][(side + 2) % 3],
+        );
+        let (ad, db) = (self.across[g][(sg + 1) % 3], self.across[g][(sg + 2) % 3]);
+        triangles[f] = [c, a, d];
+        triangles[g] = [d, b, c];
+        self.across[f] = [ca, ad, g as u32];
+        self.across[g] = [db, bc, f as u32];
+        self.repoint(triangles, ad, edge_key(a, d), f as u32);
+        self.repoint(triangles, bc, edge_key(b, c), g as u32);
+        true
+    }
+
+    /// Triangle `h`'s side along `edge` now has `to` across it.
+    fn repoint(&mut self, triangles: &[[u32; 3]], h: u32, edge: [u32; 2], to: u32) {
+        if h != Self::NONE {
+            let k = side_index(triangles[h as usize], edge);
+            self.across[h as usize][k] = to;
         }
     }
 }

@@ -361,16 +361,24 @@ pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupEr
     check_precision(&work)?;
     let (found, keep) = nonmanifold_edges::resolve(&work);
     removed(&mut work, "non-manifold edges", found, keep)?;
-    let (found, keep) = nonmanifold_vertices::resolve(&work, options);
+    let (found, keep, unresolved) = nonmanifold_vertices::resolve_among(&work, options, None);
     removed(&mut work, "non-manifold vertices", found, keep)?;
+    // From here on a bowtie can only be pinched at a vertex of a removed triangle (or be
+    // one the rounds above left): those are the only ones the second pass looks at.
+    let mut pinched = unresolved;
     let (found, keep) = components::largest(&work);
+    pinched.extend(vertices_removed(&work, &keep));
     removed(&mut work, "components split off", found, keep)?;
     let (found, keep) = strips::cut(&work, options);
+    pinched.extend(vertices_removed(&work, &keep));
     removed(&mut work, "narrow boundary strips", found, keep)?;
     let (found, keep) = spikes::find(&work, options);
+    pinched.extend(vertices_removed(&work, &keep));
     removed(&mut work, "spike triangles near the border", found, keep)?;
     // Cutting strips and spikes can pinch the border into bowties and cut off islands.
-    let (found, keep) = nonmanifold_vertices::resolve(&work, options);
+    pinched.sort_unstable();
+    pinched.dedup();
+    let (found, keep, _) = nonmanifold_vertices::resolve_among(&work, options, Some(&pinched));
     removed(
         &mut work,
         "non-manifold vertices left by border removals",
@@ -395,6 +403,15 @@ pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupEr
         triangles_removed: 0,
     });
     finish(mesh, work, report)
+}
+
+/// The vertices of the triangles `keep` drops.
+fn vertices_removed<'a>(work: &'a Work, keep: &'a [bool]) -> impl Iterator<Item = u32> + 'a {
+    work.triangles
+        .iter()
+        .zip(keep)
+        .filter(|&(_, &k)| !k)
+        .flat_map(|(t, _)| *t)
 }
 
 /// Drops unused vertices, builds the clean mesh, its normals, maps and final counts.

@@ -19,12 +19,32 @@ const MAX_ROUNDS: usize = 8;
 
 /// Returns the number of non-manifold vertices found and which triangles to keep.
 pub fn resolve(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
+    let (found, keep, _) = resolve_among(work, options, None);
+    (found, keep)
+}
+
+/// [`resolve`], looking only at the vertices `among` (sorted, each once) when given: removing
+/// triangles can pinch a new bowtie only at one of their vertices, so after a step that
+/// removed a few, those are the only candidates and the whole mesh need not be walked.
+/// Also returns the vertices still non-manifold when the rounds ran out.
+pub fn resolve_among(
+    work: &Work,
+    options: &CleanupOptions,
+    among: Option<&[u32]>,
+) -> (usize, Vec<bool>, Vec<u32>) {
     let mut alive = vec![true; work.triangles.len()];
     let mut found = 0;
     // Only the first round needs the whole mesh's topology: removing fans can pinch a new
     // bowtie only at a vertex of a removed triangle, so later rounds look at those alone.
     let topology = work.topology();
-    let mut vertices = topology.non_manifold_vertices();
+    let mut vertices = match among {
+        None => topology.non_manifold_vertices(),
+        Some(among) => among
+            .par_iter()
+            .copied()
+            .filter(|&v| topology.fan_count(v) > 1)
+            .collect(),
+    };
     for _ in 0..MAX_ROUNDS {
         if vertices.is_empty() {
             break;
@@ -63,7 +83,7 @@ pub fn resolve(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
             .filter(|&v| fans_at(work, v, &alive_faces(v, &alive)).len() > 1)
             .collect();
     }
-    (found, alive)
+    (found, alive, vertices)
 }
 
 /// One edge-connected fan of triangles around a vertex.
