@@ -39,6 +39,12 @@ fn human_report(input: &Path, output: &Path, r: &CleanupReport) -> String {
         h.triangles_added,
         h.skipped.len()
     ));
+    if h.folded > 0 {
+        out.push_str(&format!(
+            "    {} patch(es) fold (neighbouring normals up to {:.0} degrees apart): the surface turns back on itself around those holes\n",
+            h.folded, h.max_patch_normal_angle_degrees
+        ));
+    }
     for skipped in &h.skipped {
         out.push_str(&format!(
             "    left open: {} border vertices, {}\n",

@@ -96,6 +96,9 @@ pub fn fill_all(work: &mut Work, options: &CleanupOptions) -> HoleReport {
                 report.max_patch_normal_angle_degrees = report
                     .max_patch_normal_angle_degrees
                     .max(patch.max_normal_angle_degrees);
+                if patch.folded() {
+                    report.folded += 1;
+                }
                 patch.add_to(work);
             }
             Err(reason) => report.skipped.push(SkippedHole {
@@ -199,9 +202,10 @@ impl Patch<'_> {
         max_normal_angle(|v| self.position(v), &self.triangles)
     }
 
-    fn finish(self) -> Filled {
+    fn finish(self, surrounding_normal_angle_degrees: f32) -> Filled {
         Filled {
             max_normal_angle_degrees: self.max_normal_angle(),
+            surrounding_normal_angle_degrees,
             uvs: self
                 .triangles
                 .iter()
@@ -221,9 +225,19 @@ struct Filled {
     triangles: Vec<[u32; 3]>,
     uvs: Vec<[Vec2; 3]>,
     max_normal_angle_degrees: f32,
+    /// The same angle over the mesh's triangles at the hole's border: how sharply the
+    /// surface already bends where the patch meets it.
+    surrounding_normal_angle_degrees: f32,
 }
 
 impl Filled {
+    /// Whether the patch folds: its neighbouring normals differ by more than
+    /// [`FOLD_DEGREES`], and by more than the surface's own at the border (a small hole in
+    /// an ear's rim cannot be flatter than the rim).
+    fn folded(&self) -> bool {
+        self.max_normal_angle_degrees > FOLD_DEGREES.max(self.surrounding_normal_angle_degrees)
+    }
+
     /// Adds the new vertices and the triangles to the mesh, renumbering the new vertices
     /// after the mesh's current last one.
     fn add_to(self, work: &mut Work) {
@@ -297,7 +311,20 @@ fn fill(
             }
         }
     }
-    Ok(patch.finish())
+    Ok(patch.finish(surrounding_normal_angle(work, context, &ring)))
+}
+
+/// The largest angle between the normals of two neighbouring mesh triangles at the loop
+/// `ring`'s vertices.
+fn surrounding_normal_angle(work: &Work, context: &Context, ring: &[u32]) -> f32 {
+    let mut faces: Vec<u32> = ring
+        .iter()
+        .flat_map(|&v| context.topology.vertex_faces(v as usize).iter().copied())
+        .collect();
+    faces.sort_unstable();
+    faces.dedup();
+    let triangles: Vec<[u32; 3]> = faces.iter().map(|&f| work.triangles[f as usize]).collect();
+    max_normal_angle(|v| work.positions[v as usize], &triangles)
 }
 
 /// Border loops longer than this are triangulated coarse to fine. The least-area

@@ -272,6 +272,13 @@ pub struct HoleReport {
     pub triangles_added: usize,
     /// Largest angle, in degrees, between the normals of two neighbouring patch triangles.
     pub max_patch_normal_angle_degrees: f32,
+    /// Patches that still fold after the membrane fallback: neighbouring normals more than
+    /// 30 degrees apart, and farther apart than those of the mesh's triangles at the hole's
+    /// border (a small hole in an ear's rim is as sharp as the rim). This is where the
+    /// surface around a hole turns back on itself, as a mesh's lining behind an eyelid or a
+    /// lip does, and the border doubles back at its corners. A scan that stops at the
+    /// eyelid and lip rims has none.
+    pub folded: usize,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]

@@ -20,9 +20,8 @@ fn ict_dir() -> PathBuf {
 }
 
 /// The ICT head (its largest component: face, head and neck, without the eyeballs) as a
-/// clean, scan-like triangle mesh with UVs, or None (with the reason printed) when the data
-/// is absent.
-fn ict_head() -> Option<Scan> {
+/// clean triangle mesh with UVs, or None (with the reason printed) when the data is absent.
+fn ict_head_with_linings() -> Option<Scan> {
     let path = ict_dir().join("neutral.obj");
     if !path.exists() {
         eprintln!("skipped: ICT FaceKit data not found at {}", path.display());
@@ -43,6 +42,13 @@ fn ict_head() -> Option<Scan> {
             scan.push(*tri, corners, false);
         }
     }
+    Some(scan)
+}
+
+/// [`ict_head_with_linings`] without its eye sockets' linings: what a scan of that face
+/// would be.
+fn ict_head() -> Option<Scan> {
+    let mut scan = ict_head_with_linings()?;
     // The ICT head goes on past the eyelids into a lining of the eye sockets, which folds
     // back by more than 90 degrees within three rings of its border. No scanner sees it: a
     // scan stops at the eyelid rims. The lining (four rings from the two eye borders, the
@@ -739,6 +745,7 @@ fn holes_are_filled_leaving_only_the_outer_border() {
         "{:?}",
         cleaned.report.holes
     );
+    assert_eq!(cleaned.report.holes.folded, 0);
 }
 
 /// A flat ring of `n` vertices (radius 1) inside a ring of `n` (radius 2), joined by a band
@@ -814,6 +821,7 @@ fn a_long_hole_in_a_rippled_grid_is_refilled_smoothly() {
         "{:?}",
         cleaned.report.holes
     );
+    assert_eq!(cleaned.report.holes.folded, 0);
     // The grid ripples 0.1 up and down, with a period shorter than the hole is wide, which
     // no fair patch reproduces; it must not bulge out of the ripple's band by much either
     // (0.118 with the exact triangulation of the whole loop, 0.123 coarse to fine).
@@ -866,6 +874,24 @@ fn a_hole_in_a_sphere_is_refilled_on_the_sphere() {
         "{:?}",
         cleaned.report.holes
     );
+    assert_eq!(cleaned.report.holes.folded, 0);
+}
+
+#[test]
+fn openings_whose_surface_turns_back_are_filled_and_reported_as_folded() {
+    // The ICT head's eye and mouth openings end in linings that roll in behind the lids and
+    // lips; their borders double back at the corners, where any patch folds. The holes are
+    // still closed (one boundary loop, manifold), and the report says which patches fold.
+    let Some(scan) = ict_head_with_linings() else {
+        return;
+    };
+    let cleaned = run(&scan, &CleanupOptions::default()).cleaned;
+    let holes = &cleaned.report.holes;
+    assert_eq!(cleaned.report.output_boundary_loops, 1, "{holes:?}");
+    assert_manifold_single(&cleaned);
+    assert!(holes.folded >= 1, "{holes:?}");
+    assert!(holes.folded < holes.filled, "{holes:?}");
+    assert!(holes.max_patch_normal_angle_degrees > 30.0, "{holes:?}");
 }
 
 #[test]
