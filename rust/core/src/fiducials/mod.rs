@@ -305,10 +305,14 @@ pub fn find(scan: &AlignedScan, template: &Template, guess: &Similarity) -> Vec<
             let placed = lower_midline
                 .as_ref()
                 .and_then(|midline| midline.place(&fiducial.name, centre, template, &frame));
+            let mut centre = placed.unwrap_or(centre);
+            if is_mouth_corner(&fiducial.name) {
+                centre = held_near_surface(scan, &frame, centre);
+            }
             let search = Search {
                 scan,
                 frame: &frame,
-                centre: placed.unwrap_or(centre),
+                centre,
                 radius: frame.radius(radius),
             };
             let found = search.run(&fiducial.name, rule, &concavity);
@@ -318,6 +322,44 @@ pub fn find(scan: &AlignedScan, template: &Template, guess: &Similarity) -> Vec<
             })
         })
         .collect()
+}
+
+fn is_mouth_corner(name: &str) -> bool {
+    matches!(name, "ch_L" | "ch_R")
+}
+
+/// How far in front of the scan's surface (template metres, along the face's depth axis) a
+/// mouth corner's sphere may be centred; see [`held_near_surface`].
+const CORNER_SURFACE_GAP: f32 = 0.004;
+
+/// The surface is looked for this far (template metres) along the depth axis, either way.
+const CORNER_SURFACE_REACH: f32 = 0.02;
+
+/// A mouth corner's sphere centre, moved back along the face's depth axis until it lies at
+/// most [`CORNER_SURFACE_GAP`] in front of the scan's surface.
+///
+/// A smile draws the corners back: the template's corner, carried by the pose, then lies up
+/// to 12 mm in front of the scan's, and a 10 mm sphere around it meets only the front of the
+/// lips, so the corner was found 5-7 mm medial. Centred on the surface itself, the sphere
+/// reaches past a closed mouth's corner onto the fold of the cheek (corners 2.5-4.5 mm
+/// lateral on ICT jaw-open faces). Held 4 mm in front, bench/accuracy's synthetic headline
+/// went 3.89 -> 3.80% (points 48/54 4.17/4.40 -> 3.74/4.22%), james unchanged; on the
+/// surface it was 3.88% (james 4.30%), held 3 mm in front 3.81%.
+fn held_near_surface(scan: &AlignedScan, frame: &Frame, centre: Vec3) -> Vec3 {
+    let forward = frame.direction(FORWARD);
+    let Some(hit) = scan
+        .surface
+        .line_hit(centre, forward, frame.radius(CORNER_SURFACE_REACH))
+    else {
+        return centre;
+    };
+    let gap = (centre - hit.position).dot(forward);
+    let excess = gap - frame.radius(CORNER_SURFACE_GAP);
+    if excess > 0.0 {
+        centre - forward * excess
+    } else {
+        centre
+    }
 }
 
 /// The paper's nose tip: the most anterior point in a sphere of half the distance from the
