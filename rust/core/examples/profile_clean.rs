@@ -46,15 +46,26 @@ fn main() {
     step("components", &mut work, Some(keep));
     let keep = nonmanifold_edges::resolve(&work).1;
     step("non-manifold edges", &mut work, Some(keep));
-    let keep = nonmanifold_vertices::resolve(&work, &options).1;
+    let (_, keep, mut pinched) = nonmanifold_vertices::resolve(&work, &options, None);
     step("non-manifold vertices", &mut work, Some(keep));
+    // As `clean` does, the second bowtie pass looks only at the vertices of the triangles
+    // removed in between.
+    let removed = |work: &Work, keep: &[bool]| -> Vec<u32> {
+        let dropped = work.triangles.iter().zip(keep).filter(|&(_, &k)| !k);
+        dropped.flat_map(|(t, _)| *t).collect()
+    };
     let keep = components::largest(&work).1;
+    pinched.extend(removed(&work, &keep));
     step("components 2", &mut work, Some(keep));
     let keep = strips::cut(&work, &options).1;
+    pinched.extend(removed(&work, &keep));
     step("strips", &mut work, Some(keep));
     let keep = spikes::find(&work, &options).1;
+    pinched.extend(removed(&work, &keep));
     step("spikes", &mut work, Some(keep));
-    let keep = nonmanifold_vertices::resolve(&work, &options).1;
+    pinched.sort_unstable();
+    pinched.dedup();
+    let keep = nonmanifold_vertices::resolve(&work, &options, Some(&pinched)).1;
     step("non-manifold vertices 2", &mut work, Some(keep));
     let keep = components::largest(&work).1;
     step("components 3", &mut work, Some(keep));

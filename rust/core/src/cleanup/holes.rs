@@ -633,7 +633,7 @@ fn refine(context: &Context, patch: &mut Patch) {
 /// (between two border vertices) is refused.
 ///
 /// The patch's triangle adjacency is built once and follows every flip locally: a flip
-/// changes two triangles and queues the four sides around them, so a call costs one sort of
+/// changes two triangles and stacks the four sides around them, so a call costs one sort of
 /// the patch's sides and then time in proportion to the flips. (Sorting the sides again for
 /// every round of flips, once after each round of splits, was most of the refinement's time
 /// on a mouth opening.)
@@ -644,12 +644,14 @@ fn relax(context: &Context, patch: &mut Patch) {
     let mut present: Vec<[u32; 2]> = sides.iter().map(|&(e, _)| e).collect();
     present.dedup();
     let (mut made, mut unmade) = (HashSet::new(), HashSet::new());
-    let mut queue: Vec<(usize, usize)> = interior_edges(&sides)
+    // Sides to look at, as (triangle, side): a stack, every interior edge in key order
+    // first, then the sides around each flip, looked at before the rest.
+    let mut pending: Vec<(usize, usize)> = interior_edges(&sides)
         .map(|(edge, [f, _])| (f, side_index(patch.triangles[f], edge)))
         .collect();
-    queue.reverse();
-    let mut budget = 20 * queue.len();
-    while let Some((f, side)) = queue.pop() {
+    pending.reverse();
+    let mut budget = 20 * pending.len();
+    while let Some((f, side)) = pending.pop() {
         if budget == 0 {
             break;
         }
@@ -685,7 +687,7 @@ fn relax(context: &Context, patch: &mut Patch) {
         unmade.remove(&new_edge);
         made.insert(new_edge);
         // The quad's four outer sides may no longer be Delaunay.
-        queue.extend([(f, 0), (f, 1), (g, 0), (g, 1)]);
+        pending.extend([(f, 0), (f, 1), (g, 0), (g, 1)]);
     }
 }
 

@@ -368,7 +368,7 @@ pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupEr
     check_precision(&work)?;
     let (found, keep) = nonmanifold_edges::resolve(&work);
     removed(&mut work, "non-manifold edges", found, keep)?;
-    let (found, keep, unresolved) = nonmanifold_vertices::resolve_among(&work, options, None);
+    let (found, keep, unresolved) = nonmanifold_vertices::resolve(&work, options, None);
     removed(&mut work, "non-manifold vertices", found, keep)?;
     // From here on a bowtie can only be pinched at a vertex of a removed triangle (or be
     // one the rounds above left): those are the only ones the second pass looks at.
@@ -385,7 +385,7 @@ pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupEr
     // Cutting strips and spikes can pinch the border into bowties and cut off islands.
     pinched.sort_unstable();
     pinched.dedup();
-    let (found, keep, _) = nonmanifold_vertices::resolve_among(&work, options, Some(&pinched));
+    let (found, keep, _) = nonmanifold_vertices::resolve(&work, options, Some(&pinched));
     removed(
         &mut work,
         "non-manifold vertices left by border removals",

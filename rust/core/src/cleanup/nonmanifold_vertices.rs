@@ -17,17 +17,13 @@ use crate::topology::DisjointSets;
 
 const MAX_ROUNDS: usize = 8;
 
-/// Returns the number of non-manifold vertices found and which triangles to keep.
-pub fn resolve(work: &Work, options: &CleanupOptions) -> (usize, Vec<bool>) {
-    let (found, keep, _) = resolve_among(work, options, None);
-    (found, keep)
-}
-
-/// [`resolve`], looking only at the vertices `among` (sorted, each once) when given: removing
-/// triangles can pinch a new bowtie only at one of their vertices, so after a step that
-/// removed a few, those are the only candidates and the whole mesh need not be walked.
-/// Also returns the vertices still non-manifold when the rounds ran out.
-pub fn resolve_among(
+/// Returns the number of non-manifold vertices found, which triangles to keep, and the
+/// vertices still non-manifold when the rounds ran out.
+///
+/// With `among` (sorted, each once) only those vertices are looked at: removing triangles
+/// can pinch a new bowtie only at one of their vertices, so after a step that removed a few,
+/// those are the only candidates and the whole mesh need not be walked.
+pub fn resolve(
     work: &Work,
     options: &CleanupOptions,
     among: Option<&[u32]>,

@@ -692,7 +692,7 @@ fn comparable_fans_are_told_apart_by_their_outer_polygon() {
         hair_area > skin_area && hair_area < 2.0 * skin_area,
         "{skin_area} {hair_area}"
     );
-    let (_, keep) = nonmanifold_vertices::resolve(&work, &CleanupOptions::default());
+    let (_, keep, _) = nonmanifold_vertices::resolve(&work, &CleanupOptions::default(), None);
     assert_eq!(keep, [[true; 6], [false; 6]].concat());
 }
 
@@ -1030,7 +1030,7 @@ fn a_bowtie_of_big_fans_is_resolved_in_bounded_time() {
     // first, so no bowtie of two islands reaches it).
     let work = Work::from_mesh(&big_bowtie(20_000));
     let started = std::time::Instant::now();
-    let (found, keep) = nonmanifold_vertices::resolve(&work, &CleanupOptions::default());
+    let (found, keep, _) = nonmanifold_vertices::resolve(&work, &CleanupOptions::default(), None);
     assert_eq!(found, 1);
     assert_eq!(
         keep.iter().filter(|&&k| !k).count(),
