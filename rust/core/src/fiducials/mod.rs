@@ -213,8 +213,12 @@ const CANTHUS_SIDE_SOFTNESS: f32 = 0.006;
 /// which candidates fade out rather than drop out.
 const EDGE_FADE: f32 = 0.25;
 
-/// Half-width of the midline band (metres) for the midline rules.
-const MIDLINE_BAND: f32 = 0.004;
+/// Half-width of the midline band (metres) for the midline rules. The point found is taken
+/// onto the midline plane ([`Search::onto_midline`]), so the band only says how far to
+/// either side the rule looks: 5 mm against 4 mm took bench/accuracy's synthetic headline
+/// from 3.72 to 3.69% (6 mm 3.65%) with james at 3.96% (6 mm 3.97%); from 7 mm, james's
+/// nasion dropped 2 mm onto the nose's bridge and its eye corners followed (5.53%).
+const MIDLINE_BAND: f32 = 0.005;
 
 /// A sphere holding fewer scan vertices than this does not define a point. Three span a
 /// triangle, enough for a weighted mean (no vertex has to stand out from its neighbours); on
@@ -491,10 +495,37 @@ impl Search<'_> {
                 if candidates.len() >= MIN_VERTICES
                     && self.scan.coverage(candidates.len(), self.area(midline)) >= MIN_COVERAGE =>
             {
+                let (vertex, position) = if midline {
+                    self.onto_midline(position)
+                } else {
+                    (vertex, position)
+                };
                 self.report(name, vertex, position, candidates.len(), midline)
             }
             _ => not_found(name, self.centre),
         }
+    }
+
+    /// A midline point's soft extreme, taken across onto the midline plane (and back onto
+    /// the surface), with the vertex closest to it.
+    ///
+    /// The band's candidates are weighed by the rule alone, so where one side of the band
+    /// scores better (a lip fuller or more forward on one side) the weighted mean leans that
+    /// way: on james the upper and lower lips were found 2-3 mm to the left of the nose's
+    /// midline and of the annotated lip points, and every lip marker the warp carries
+    /// followed them. A midline point is on the midline by definition; only its height and
+    /// depth are the rule's. Taken onto the plane (with the 4 mm band of then), james's
+    /// points 17-67 went from 4.34 to 3.98% (outer lips 4.67 -> 3.93%, inner 3.33 -> 2.16%)
+    /// and bench/accuracy's synthetic headline from 3.80 to 3.72%.
+    fn onto_midline(&self, position: Vec3) -> (u32, Vec3) {
+        let across = self.frame.midline_normal;
+        let off = (position - self.frame.midline_point).dot(across);
+        let on_surface = self
+            .scan
+            .surface
+            .closest_point(position - across * off)
+            .position;
+        (self.scan.surface.closest_vertex(on_surface), on_surface)
     }
 
     /// How far along `direction` a vertex lies, in units of [`HEIGHT_SOFTNESS`].
