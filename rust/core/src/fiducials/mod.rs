@@ -139,8 +139,15 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
     // on scans of the template itself; bench/accuracy/bias.py), and the most medial of the
     // most concave points (the mouth corner's softness) on the nose's side wall. Synthetic
     // headline 4.63 -> 4.44% (points 39/42 6.0/5.6 -> 4.6/4.7%); 4 and 10 mm gave 4.45 and
-    // 4.48%.
-    let medially = |direction| toward(direction, CANTHUS_SIDE_SOFTNESS);
+    // 4.48%. It leans down as much as medially: the canthus is the fissure's lower medial
+    // end, and the concave hollow above it, between the nose's bridge and the upper lid,
+    // held the point 1.5-1.9 mm above the canthus on ICT faces (and 2.5 mm on james's left
+    // eye). Synthetic headline 3.69 -> 3.62% (points 39/42 4.44/4.56 -> 4.34/4.05%), 4.09 ->
+    // 3.90% on 24 scans of other identities (seed 1, actors 20-27); james 3.96 -> 3.99% (its
+    // inner corners 2.53/5.13 -> 2.16/4.94%, its lids warped down with them). Leaning half
+    // as much down gave 3.61% on the first 30 synthetic scans, twice as much 3.65%, against
+    // 3.60%.
+    let medially = |medial: Vec3| toward((medial - UP).normalize(), CANTHUS_SIDE_SOFTNESS);
     let farthest = |direction| toward(direction, SIDE_SOFTNESS);
     Some(match name {
         "prn" => (Rule::NoseTip, 0.0),
