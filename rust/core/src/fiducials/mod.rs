@@ -147,7 +147,7 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
     // inner corners 2.53/5.13 -> 2.16/4.94%, its lids warped down with them). Leaning half
     // as much down gave 3.61% on the first 30 synthetic scans, twice as much 3.65%, against
     // 3.60%.
-    let medially = |medial: Vec3| toward((medial - UP).normalize(), CANTHUS_SIDE_SOFTNESS);
+    let medially_down = |medial: Vec3| toward((medial - UP).normalize(), CANTHUS_SIDE_SOFTNESS);
     let farthest = |direction| toward(direction, SIDE_SOFTNESS);
     Some(match name {
         "prn" => (Rule::NoseTip, 0.0),
@@ -168,8 +168,8 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
         "sto" => (Rule::Deepest, 0.005),
         "sl" => (Rule::Deepest, 0.007),
         "sn" => (concave(true, farthest(UP)), 0.006),
-        "en_L" => (concave(false, medially(-LEFT)), 0.009),
-        "en_R" => (concave(false, medially(LEFT)), 0.009),
+        "en_L" => (concave(false, medially_down(-LEFT)), 0.009),
+        "en_R" => (concave(false, medially_down(LEFT)), 0.009),
         "ex_L" | "ex_R" => (concave(false, None), 0.009),
         // A smile widens the mouth past an 8 mm sphere's reach (its corners were found 3 mm
         // medial); 10 mm: synthetic headline 4.44 -> 4.23% (mild smile 4.71 -> 4.27%),
