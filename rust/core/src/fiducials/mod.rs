@@ -19,7 +19,9 @@
 //! scores, with the sphere's and the midline band's edges faded rather than cut. A hard pick
 //! jumped between vertices millimetres apart that scored nearly alike: re-rounding the ICT
 //! head (x1000, or 1e-7 relative noise) moved the nasion 6 mm and a mouth corner 3.8 mm, and
-//! the next round's spheres, placed by those, moved the rest.
+//! the next round's spheres, placed by those, moved the rest. A midline point's soft
+//! extreme is then taken onto the midline plane: the rule says its height and depth, the
+//! midline its side.
 //!
 //! Below the nose the spheres of the lips, the chin and the mouth corners are placed by the
 //! face's midline profile ([`profile`]) when it shows the chain of those features from the
