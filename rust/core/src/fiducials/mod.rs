@@ -75,8 +75,18 @@ impl Frame {
         template_radius * self.guess.scale as f32
     }
 
+    /// Signed distance from the midline plane (positive toward the actor's left).
+    fn across_midline(&self, p: Vec3) -> f32 {
+        (p - self.midline_point).dot(self.midline_normal)
+    }
+
     fn off_midline(&self, p: Vec3) -> f32 {
-        (p - self.midline_point).dot(self.midline_normal).abs()
+        self.across_midline(p).abs()
+    }
+
+    /// `p` moved straight across onto the midline plane.
+    fn onto_midline_plane(&self, p: Vec3) -> Vec3 {
+        p - self.midline_normal * self.across_midline(p)
     }
 }
 
@@ -527,14 +537,11 @@ impl Search<'_> {
     /// points 17-67 went from 4.34 to 3.98% (outer lips 4.67 -> 3.93%, inner 3.33 -> 2.16%)
     /// and bench/accuracy's synthetic headline from 3.80 to 3.72%.
     fn onto_midline(&self, position: Vec3) -> (u32, Vec3) {
-        let across = self.frame.midline_normal;
-        let off = (position - self.frame.midline_point).dot(across);
-        let on_surface = self
-            .scan
-            .surface
-            .closest_point(position - across * off)
+        let surface = self.scan.surface;
+        let on_surface = surface
+            .closest_point(self.frame.onto_midline_plane(position))
             .position;
-        (self.scan.surface.closest_vertex(on_surface), on_surface)
+        (surface.closest_vertex(on_surface), on_surface)
     }
 
     /// How far along `direction` a vertex lies, in units of [`HEIGHT_SOFTNESS`].
