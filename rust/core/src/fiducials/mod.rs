@@ -179,7 +179,7 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
         "n" => (Rule::Deepest, 0.012),
         "sto" => (Rule::Deepest, 0.005),
         "sl" => (Rule::Deepest, 0.007),
-        "sn" => (concave(true, farthest(UP)), 0.006),
+        "sn" => (concave(true, toward(UP, SUBNASALE_SOFTNESS)), 0.006),
         "en_L" => (concave(false, medially_down(-LEFT)), 0.009),
         "en_R" => (concave(false, medially_down(LEFT)), 0.009),
         "ex_L" | "ex_R" => (concave(false, None), 0.009),
@@ -224,6 +224,17 @@ const CONCAVE_SHARE_SOFTNESS: f32 = 0.15;
 /// looser than [`HEIGHT_SOFTNESS`]: a vertex at the edge of the concave share, in or out by
 /// a rounding, must not carry the point with it when it lies a few millimetres farther out.
 const SIDE_SOFTNESS: f32 = 0.002;
+
+/// The softness of the subnasale's "farthest up" among the most concave points: the
+/// subnasale is the top of the lip's junction with the columella, a groove that turns into the
+/// columella's underside within a millimetre. With the mouth corners' [`SIDE_SOFTNESS`] it
+/// was found 1.4 mm below ICT's subnasale (and 1.9 mm below james's), the groove's lower
+/// concave points outweighing its top. bench/accuracy's synthetic headline went 3.62 ->
+/// 3.45% (point 33 1.92 -> 1.17 mm), james 3.99 -> 4.03% (its point 33 2.86 -> 2.08 mm, its
+/// upper lip warped up with it); on 24 scans of other identities (seed 1, actors 20-27)
+/// 3.90 -> 3.89% (point 33 1.72 -> 1.37 mm, the nostrils' 31 and 35 0.2 mm worse). On the
+/// first 30 scans 1 and 0.3 mm gave 3.48 and 3.49% against 3.42%.
+const SUBNASALE_SOFTNESS: f32 = 0.0005;
 
 /// The softness of the inner eye corner's lean toward the midline (see [`rule_of`]).
 const CANTHUS_SIDE_SOFTNESS: f32 = 0.006;

@@ -35,8 +35,16 @@ use crate::template::Template;
 /// The features below the nose tip, top down: a valley, then ridges and valleys in turn.
 const FEATURES: [&str; 6] = ["sn", "ls", "sto", "li", "sl", "pg"];
 
-/// Height step of the profile (template metres).
-const STEP: f32 = 0.0005;
+/// Height step of the profile (template metres), far finer than its [`SMOOTHING`]: the
+/// profile is sampled at each step, and a feature narrower than a step is caught by one
+/// sample or two depending on where the steps fall. A mouth parted in a slit under a
+/// millimetre tall is such a feature: at half-millimetre steps its 6 mm deep notch filled one
+/// sample or two, the smoothed valley's depth moved 0.75 mm with where the steps fell, and
+/// the stomion with it (the ICT head, its coordinates rounded anew: 2.97% of its RMS radius
+/// with the subnasale's sharper lean; at this step it moves less than the mouth corners'
+/// 0.20%, tests/stability_ict.rs).
+/// bench/accuracy did not move (3.62%, james 3.99%).
+const STEP: f32 = 0.00005;
 
 /// How far below the nose tip the profile runs: past the chin of a face with the jaw open.
 const REACH_DOWN: f32 = 0.095;
