@@ -34,7 +34,10 @@ impl<T: Copy + Default> Rows<T> {
     }
 
     /// Groups `(row, item)` pairs into rows by counting sort; items keep their input order.
-    fn from_pairs_with(row_count: usize, pairs: impl Iterator<Item = (u32, T)> + Clone) -> Self {
+    pub(crate) fn from_pairs_with(
+        row_count: usize,
+        pairs: impl Iterator<Item = (u32, T)> + Clone,
+    ) -> Self {
         let mut offsets = vec![0u32; row_count + 1];
         for (row, _) in pairs.clone() {
             offsets[row as usize + 1] += 1;
@@ -322,7 +325,7 @@ impl Topology {
         if faces.len() < 2 {
             return faces.len();
         }
-        if self.is_one_manifold_fan(v, faces) {
+        if self.link_is_one_path_or_cycle(v, faces) {
             return 1;
         }
         let mut edges: Vec<u32> = faces
@@ -342,6 +345,75 @@ impl Topology {
             }
         }
         fans.count()
+    }
+
+    /// Whether `v`'s faces make one manifold fan, read off its link: the edges opposite `v`
+    /// in its faces, joining its neighbours. One fan is a link where every neighbour has at
+    /// most two link edges (an edge at `v` has at most two faces) and all are connected.
+    /// This reads only the corners of `v`'s faces, one memory read per face, where a walk
+    /// around `v` reads each face's sides and each side's faces too (on a 350k-triangle scan
+    /// the walk was a tenth of the cleanup's time). A vertex with more faces than a small
+    /// table holds, or a face with a repeated corner, is walked around instead.
+    fn link_is_one_path_or_cycle(&self, v: u32, faces: &[u32]) -> bool {
+        const MOST_FACES: usize = 16;
+        if faces.len() > MOST_FACES {
+            return self.is_one_manifold_fan(v, faces);
+        }
+        // Neighbours in order of first appearance, with their link degrees and a union-find
+        // parent each: at most two new ones per face.
+        let mut neighbours = [0u32; 2 * MOST_FACES];
+        let mut degree = [0u8; 2 * MOST_FACES];
+        let mut parent = [0u8; 2 * MOST_FACES];
+        let mut count = 0;
+        let slot = |w: u32, neighbours: &mut [u32], count: &mut usize| -> usize {
+            match neighbours[..*count].iter().position(|&u| u == w) {
+                Some(i) => i,
+                None => {
+                    neighbours[*count] = w;
+                    *count += 1;
+                    *count - 1
+                }
+            }
+        };
+        fn root(parent: &[u8], mut i: usize) -> usize {
+            while parent[i] as usize != i {
+                i = parent[i] as usize;
+            }
+            i
+        }
+        let mut components = 0;
+        for &f in faces {
+            let t = self.triangles[f as usize];
+            let k = t
+                .iter()
+                .position(|&w| w == v)
+                .expect("vertex belongs to its face");
+            let (a, b) = (t[(k + 1) % 3], t[(k + 2) % 3]);
+            if a == v || b == v || a == b {
+                // A face with a repeated corner has no link edge: the walk decides.
+                return self.is_one_manifold_fan(v, faces);
+            }
+            let (i, j) = (
+                slot(a, &mut neighbours, &mut count),
+                slot(b, &mut neighbours, &mut count),
+            );
+            for n in [i, j] {
+                if degree[n] == 0 {
+                    parent[n] = n as u8;
+                    components += 1;
+                }
+                degree[n] += 1;
+                if degree[n] > 2 {
+                    return false;
+                }
+            }
+            let (ri, rj) = (root(&parent, i), root(&parent, j));
+            if ri != rj {
+                parent[ri] = rj as u8;
+                components -= 1;
+            }
+        }
+        components == 1
     }
 
     /// Whether walking around `v` from its first face, across edges with two faces each,
@@ -667,6 +739,30 @@ mod tests {
         // either way every boundary edge is used exactly once.
         let used: usize = topo.boundary_loops().iter().map(|l| l.len()).sum();
         assert_eq!(used, 6);
+    }
+
+    #[test]
+    fn fans_are_read_off_the_link_as_the_walk_counts_them() {
+        // Around vertex 0: a closed fan of four (a pyramid's apex), an open fan of two,
+        // both together (two fans, each one alone), and a fin: three faces on edge 0-1.
+        let closed = [[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 1]];
+        let open = [[0, 5, 6], [0, 6, 7]];
+        let fin = [[0, 1, 2], [0, 2, 3], [0, 1, 8]];
+        for (faces, fans) in [
+            (closed.to_vec(), 1),
+            (open.to_vec(), 1),
+            ([&closed[..], &open[..]].concat(), 2),
+            (fin.to_vec(), 1),
+        ] {
+            let topo = Topology::new(9, &faces);
+            assert_eq!(topo.fan_count(0), fans, "{faces:?}");
+            let around = topo.vertex_faces(0);
+            assert_eq!(
+                topo.link_is_one_path_or_cycle(0, around),
+                topo.is_one_manifold_fan(0, around),
+                "{faces:?}"
+            );
+        }
     }
 
     #[test]
