@@ -513,6 +513,10 @@ const POLISH_ITERATIONS: usize = 30;
 /// scan; 12 and 6 take 275 ms and land as many ICT scenario poses (clean, 30% cut, hair:
 /// 200, 198, 200 of 200), where 8 and 6 lost three clean ones (a hop to a better minimum
 /// 8 degrees off still looked worse than the others after 8 iterations).
+///
+/// The trials run on the whole sample: ranked on the finalists' 768 points they took the
+/// polish from 300 to 175 ms on a 100k-point scan, but picked the wrong hop often enough that
+/// 16 of the 200 clean ICT scenario poses ended silently wrong.
 const HOP_TRIAL_ITERATIONS: usize = 12;
 const HOPS_CONTINUED: usize = 6;
 /// A better hop closer than this to the best pose is the same minimum, further converged.

@@ -186,6 +186,11 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
         // A smile widens the mouth past an 8 mm sphere's reach (its corners were found 3 mm
         // medial); 10 mm: synthetic headline 4.44 -> 4.23% (mild smile 4.71 -> 4.27%),
         // james 4.32 -> 4.34%; 12 mm reached the cheek (4.38%, james 4.77%).
+        // On a mouth narrower than the template's the sphere still reaches the cheek's fold
+        // (corners 8-13 mm off on 3 of 30 ICT scans). Tracing the slit from the stomion,
+        // station by station along its most concave point, and searching a 3-5 mm sphere
+        // where its concavity faded, fixed those but overshot along folds that continue the
+        // slit and stopped short on noise elsewhere: headline 3.42 -> 4.14% on 30 scans.
         "ch_L" => (concave(false, farthest(LEFT)), 0.010),
         "ch_R" => (concave(false, farthest(-LEFT)), 0.010),
         _ => return None,
