@@ -191,6 +191,9 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
         // station by station along its most concave point, and searching a 3-5 mm sphere
         // where its concavity faded, fixed those but overshot along folds that continue the
         // slit and stopped short on noise elsewhere: headline 3.42 -> 4.14% on 30 scans.
+        // Counting only the concave valley joined by mesh edges to the sphere's most medial
+        // concave vertex fixed them too (3.42 -> 3.35%, other identities 3.62 -> 3.58%), but
+        // the valley broke up short of the corner on others: 3.45 -> 3.46% on all 60.
         "ch_L" => (concave(false, farthest(LEFT)), 0.010),
         "ch_R" => (concave(false, farthest(-LEFT)), 0.010),
         _ => return None,
