@@ -622,12 +622,15 @@ impl Components {
         let n = sets.parent.len();
         let roots: Vec<usize> = (0..n).map(|i| sets.find(i)).collect();
         let mut size_of_root = vec![0u32; n];
-        for &r in &roots {
+        let mut first_of_root = vec![usize::MAX; n];
+        for (i, &r) in roots.iter().enumerate() {
             size_of_root[r] += 1;
+            first_of_root[r] = first_of_root[r].min(i);
         }
         let mut by_size: Vec<usize> = (0..n).filter(|&r| size_of_root[r] > 0).collect();
-        // Ties broken by first triangle, so labels do not depend on the sort's mood.
-        by_size.sort_by_key(|&r| (std::cmp::Reverse(size_of_root[r]), r));
+        // Ties broken by first triangle, so labels depend neither on the sort's mood nor on
+        // which triangle the unions made the root.
+        by_size.sort_by_key(|&r| (std::cmp::Reverse(size_of_root[r]), first_of_root[r]));
         let mut label_of_root = vec![u32::MAX; n];
         for (label, &r) in by_size.iter().enumerate() {
             label_of_root[r] = label as u32;
@@ -645,7 +648,9 @@ impl Components {
 
 /// Union-find with path halving and union by size.
 pub(crate) struct DisjointSets {
-    parent: Vec<usize>,
+    /// u32, not usize: the sets are the triangles of a mesh, and half the bytes is half the
+    /// cache misses of a pass over a scan's 350k triangles.
+    parent: Vec<u32>,
     size: Vec<u32>,
     sets: usize,
 }
@@ -653,18 +658,19 @@ pub(crate) struct DisjointSets {
 impl DisjointSets {
     pub(crate) fn new(n: usize) -> Self {
         Self {
-            parent: (0..n).collect(),
+            parent: (0..n as u32).collect(),
             size: vec![1; n],
             sets: n,
         }
     }
 
-    pub(crate) fn find(&mut self, mut i: usize) -> usize {
-        while self.parent[i] != i {
-            self.parent[i] = self.parent[self.parent[i]];
-            i = self.parent[i];
+    pub(crate) fn find(&mut self, i: usize) -> usize {
+        let mut i = i as u32;
+        while self.parent[i as usize] != i {
+            self.parent[i as usize] = self.parent[self.parent[i as usize] as usize];
+            i = self.parent[i as usize];
         }
-        i
+        i as usize
     }
 
     pub(crate) fn union(&mut self, a: usize, b: usize) {
@@ -675,7 +681,7 @@ impl DisjointSets {
         if self.size[a] < self.size[b] {
             std::mem::swap(&mut a, &mut b);
         }
-        self.parent[b] = a;
+        self.parent[b] = a as u32;
         self.size[a] += self.size[b];
         self.sets -= 1;
     }
@@ -739,6 +745,24 @@ mod tests {
         // either way every boundary edge is used exactly once.
         let used: usize = topo.boundary_loops().iter().map(|l| l.len()).sum();
         assert_eq!(used, 6);
+    }
+
+    #[test]
+    fn components_of_equal_size_are_labelled_by_their_first_triangle() {
+        // Two components of three triangles. In the first, triangles 3 and 4 are joined
+        // before triangle 0 joins them, so the unions make 3 its root; the second's root is
+        // its first triangle, 1. The one holding triangle 0 is still label 0.
+        let triangles = [
+            [1, 2, 9],
+            [20, 21, 22],
+            [20, 22, 23],
+            [0, 1, 2],
+            [0, 2, 3],
+            [21, 20, 24],
+        ];
+        let components = Topology::new(25, &triangles).components();
+        assert_eq!(components.sizes, vec![3, 3]);
+        assert_eq!(components.labels, vec![0, 1, 1, 0, 0, 1]);
     }
 
     #[test]
