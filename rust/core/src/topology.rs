@@ -34,10 +34,7 @@ impl<T: Copy + Default> Rows<T> {
     }
 
     /// Groups `(row, item)` pairs into rows by counting sort; items keep their input order.
-    pub(crate) fn from_pairs_with(
-        row_count: usize,
-        pairs: impl Iterator<Item = (u32, T)> + Clone,
-    ) -> Self {
+    fn from_pairs_with(row_count: usize, pairs: impl Iterator<Item = (u32, T)> + Clone) -> Self {
         let mut offsets = vec![0u32; row_count + 1];
         for (row, _) in pairs.clone() {
             offsets[row as usize + 1] += 1;
@@ -360,7 +357,8 @@ impl Topology {
             return self.is_one_manifold_fan(v, faces);
         }
         // Neighbours in order of first appearance, with their link degrees and a union-find
-        // parent each: at most two new ones per face.
+        // parent each: at most two new ones per face. On the stack, not a `DisjointSets`,
+        // which would allocate for every vertex of the mesh.
         let mut neighbours = [0u32; 2 * MOST_FACES];
         let mut degree = [0u8; 2 * MOST_FACES];
         let mut parent = [0u8; 2 * MOST_FACES];
