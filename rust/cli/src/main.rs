@@ -5,6 +5,10 @@ mod clean;
 mod estimate;
 mod template;
 
+/// mimalloc instead of the system allocator: see the workspace manifest for why.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use std::path::PathBuf;
 use std::process::ExitCode;
 

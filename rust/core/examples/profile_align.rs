@@ -22,6 +22,10 @@ use fidmark_core::estimate::face_region;
 use fidmark_core::io::read_mesh;
 use glam::{DQuat, DVec3, Vec3};
 
+/// As in the Python extension and the command (see the workspace manifest).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     let mut args = std::env::args().skip(1).peekable();
     let runs: usize = match args.peek().and_then(|a| a.parse().ok()) {

@@ -7,6 +7,10 @@ use fidmark_core::cleanup::{
     nonmanifold_vertices, spikes, strips,
 };
 
+/// As in the Python extension and the command (see the workspace manifest).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     let mut args = std::env::args().skip(1);
     let path = args.next().expect("usage: profile_clean SCAN [RUNS]");

@@ -4,6 +4,10 @@ use std::time::Instant;
 
 use fidmark_core::topology::Topology;
 
+/// As in the Python extension and the command (see the workspace manifest).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     let mut args = std::env::args().skip(1);
     let path = args.next().expect("usage: profile_topology MESH [RUNS]");

@@ -9,6 +9,10 @@ mod estimate;
 mod guard;
 mod template;
 
+/// mimalloc instead of the system allocator: see the workspace manifest for why.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use std::path::PathBuf;
 use std::sync::Arc;
 
