@@ -107,6 +107,17 @@ impl AlignTarget {
     /// Squared distance to, and position of, the closest template point to `p`: on the surface
     /// when there is one (among the triangles around the closest vertex, which is where the
     /// closest surface point lies unless the surface folds back within one edge length).
+    ///
+    /// Tried and not kept: finding the closest vertex by walking from each scan point's closest
+    /// vertex at the previous ICP iteration (steps to the closest closer neighbour) instead of
+    /// searching the tree. It halved the alignment of a 100k-point scan (`profile_align`
+    /// dense: 527 -> 251 ms, the pose within 0.02 degrees), but the walk stops short where the
+    /// surface turns back, and on the ICT scenario tests (run partly) at least six clean poses
+    /// then ended 2.9 to 3.9 degrees off with full confidence. With the tree as a fallback
+    /// wherever the walk ended farther than two mean edge lengths from the point, dense took
+    /// 339 ms and the hair scenario still landed 200 of 200, but the 30%-cut one lost at least
+    /// 13 poses in its first 16 actors, most 3 to 6 degrees off and reported as success: its
+    /// hops are ranked by objectives that the short walks spoil.
     pub(crate) fn closest_point(&self, p: Vec3) -> (f32, Vec3) {
         let (distance, vertex) = closest(&self.tree, p);
         let vertex_point = self.points[vertex as usize];
