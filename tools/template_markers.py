@@ -114,9 +114,16 @@ def ibug68(surface: Surface, f: dict[str, np.ndarray]) -> list[SurfacePoint]:
         z = f["n"][2] + k / 3 * (f["prn"][2] - f["n"][2])
         points[i] = projected(i, "nose bridge (27 nasion level, 30 tip)", [0.0, f["prn"][1], z], ("n", "prn"))
 
-    # Nose base: subnasale in the middle, the alar bases at the ends.
+    # Nose base: subnasale in the middle, the alar bases at the ends, three quarters of the
+    # way out to the alae. At 0.7 the estimated bases sat medial and forward of both
+    # independent annotations (bench/accuracy; 30 ICT FaceKit scans: 0.7 mm medial, 0.9 mm
+    # forward; james: 1.6 and 3.6 mm medial, 1.1 and 2.5 mm forward). At 0.75 their mean
+    # errors went 1.75 / 1.63 -> 1.27 / 1.20 mm on those ICT scans, 1.35 / 1.44 -> 1.21 / 1.01
+    # on 30 scans of other identities, 2.96 / 5.53 -> 2.36 / 4.64 on james (0.8: 1.51 / 1.62
+    # on ICT). Against ICT's neutral head itself they now sit 0.7-1.6 mm lateral of its
+    # points, where they were within 0.2 mm: the warp of the estimate draws them in.
     al = abs(f["al_L"][0])
-    for i, share, lift in ((31, -0.7, 0.3), (32, -0.35, 0.3), (33, 0.0, 0.0), (34, 0.35, 0.3), (35, 0.7, 0.3)):
+    for i, share, lift in ((31, -0.75, 0.3), (32, -0.35, 0.3), (33, 0.0, 0.0), (34, 0.35, 0.3), (35, 0.75, 0.3)):
         z = f["sn"][2] + lift * (f["al_L"][2] - f["sn"][2])
         points[i] = projected(i, "nose base (31 right ala base, 33 subnasale, 35 left)",
                               [share * al, f["prn"][1], z], ("sn", "al_L", "al_R"))
@@ -132,13 +139,21 @@ def ibug68(surface: Surface, f: dict[str, np.ndarray]) -> list[SurfacePoint]:
         points[lo[1]] = vertex(lo[1], "lower lid, inner third", lids["lo_0.67"])
 
     # Outer lips: corners at the cheilia, the vermilion border on a curve from the corners
-    # up to 2 mm above labrale superius and down to 3 mm below labrale inferius.
+    # up to 2 mm above labrale superius and down to 3 mm below labrale inferius. The upper
+    # border's midpoint is labrale superius itself, the dip of the Cupid's bow below its
+    # peaks (50, 52). On the curve's top it was estimated too high by both independent
+    # annotations (bench/accuracy, point 51: 2.5 mm on 30 ICT FaceKit scans, 5.5 mm on
+    # james); at labrale superius its mean error went 2.96 -> 2.08 mm on those ICT scans,
+    # 2.04 -> 1.47 on 30 scans of other identities, 6.79 -> 5.70 on james. Against ICT's
+    # neutral head itself it now sits 1.3 mm low instead of 0.7 mm high: the estimate finds
+    # labrale superius a little high on a scan, and the marker follows it.
     half = f["ch_L"][0]
     top, bottom = f["ls"][2] + 0.002, f["li"][2] - 0.003
     corner_z = (f["ch_L"][2] + f["ch_R"][2]) / 2
     points[48] = vertex(48, "right mouth corner", surface_vertex(surface, f["ch_R"]))
     points[54] = vertex(54, "left mouth corner", surface_vertex(surface, f["ch_L"]))
-    for i, share in ((49, -0.65), (50, -0.3), (51, 0.0), (52, 0.3), (53, 0.65)):
+    points[51] = vertex(51, "upper lip, midline: labrale superius", surface_vertex(surface, f["ls"]))
+    for i, share in ((49, -0.65), (50, -0.3), (52, 0.3), (53, 0.65)):
         z = corner_z + (top - corner_z) * (1 - share**2)
         points[i] = projected(i, "upper lip, vermilion border", [share * half, f["prn"][1], z], ("ls", "ch_L", "ch_R"))
     for i, share in ((55, 0.65), (56, 0.3), (57, 0.0), (58, -0.3), (59, -0.65)):
