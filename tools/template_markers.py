@@ -122,8 +122,13 @@ def ibug68(surface: Surface, f: dict[str, np.ndarray]) -> list[SurfacePoint]:
     # on 30 scans of other identities, 2.96 / 5.53 -> 2.36 / 4.64 on james (0.8: 1.51 / 1.62
     # on ICT). Against ICT's neutral head itself they now sit 0.7-1.6 mm lateral of its
     # points, where they were within 0.2 mm: the warp of the estimate draws them in.
+    # The nostrils' bottoms 32 and 34 sit lower than the alar bases, 0.15 of the way up from
+    # the subnasale to the alae rather than 0.3 (4 mm above the subnasale, where both
+    # annotations had them 1-2.5 mm lower): their mean errors went 2.79 / 2.91 -> 1.13 / 1.11
+    # mm on 30 ICT scans, 2.33 / 2.25 -> 0.89 / 0.94 on 30 of other identities, 1.56 / 1.71 ->
+    # 0.19 / 1.14 on james.
     al = abs(f["al_L"][0])
-    for i, share, lift in ((31, -0.75, 0.3), (32, -0.35, 0.3), (33, 0.0, 0.0), (34, 0.35, 0.3), (35, 0.75, 0.3)):
+    for i, share, lift in ((31, -0.75, 0.3), (32, -0.35, 0.15), (33, 0.0, 0.0), (34, 0.35, 0.15), (35, 0.75, 0.3)):
         z = f["sn"][2] + lift * (f["al_L"][2] - f["sn"][2])
         points[i] = projected(i, "nose base (31 right ala base, 33 subnasale, 35 left)",
                               [share * al, f["prn"][1], z], ("sn", "al_L", "al_R"))
