@@ -126,7 +126,8 @@ def ibug68(surface: Surface, f: dict[str, np.ndarray]) -> list[SurfacePoint]:
     # the subnasale to the alae rather than 0.3 (4 mm above the subnasale, where both
     # annotations had them 1-2.5 mm lower): their mean errors went 2.79 / 2.91 -> 1.13 / 1.11
     # mm on 30 ICT scans, 2.33 / 2.25 -> 0.89 / 0.94 on 30 of other identities, 1.56 / 1.71 ->
-    # 0.19 / 1.14 on james.
+    # 0.19 / 1.14 on james. Against ICT's neutral head itself they now sit 3.2 mm low where
+    # they were 1.1 mm low: on a scan the warp and the projection lift them.
     al = abs(f["al_L"][0])
     for i, share, lift in ((31, -0.75, 0.3), (32, -0.35, 0.15), (33, 0.0, 0.0), (34, 0.35, 0.15), (35, 0.75, 0.3)):
         z = f["sn"][2] + lift * (f["al_L"][2] - f["sn"][2])
