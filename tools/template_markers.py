@@ -129,11 +129,11 @@ def ibug68(surface: Surface, f: dict[str, np.ndarray]) -> list[SurfacePoint]:
     # 0.19 / 1.14 on james. Against ICT's neutral head itself they now sit 3.2 mm low where
     # they were 1.1 mm low: on a scan the warp and the projection lift them.
     al = abs(f["al_L"][0])
-    for i, share, lift in ((31, -0.75, 0.3), (32, -0.35, 0.15), (33, 0.0, 0.0), (34, 0.35, 0.15), (35, 0.75, 0.3)):
+    points[33] = vertex(33, "nose base: subnasale", surface_vertex(surface, f["sn"]))
+    for i, share, lift in ((31, -0.75, 0.3), (32, -0.35, 0.15), (34, 0.35, 0.15), (35, 0.75, 0.3)):
         z = f["sn"][2] + lift * (f["al_L"][2] - f["sn"][2])
         points[i] = projected(i, "nose base (31 right ala base, 33 subnasale, 35 left)",
                               [share * al, f["prn"][1], z], ("sn", "al_L", "al_R"))
-    points[33] = surface.at_vertex("ibug_33", "nose base: subnasale", surface_vertex(surface, f["sn"]))
 
     for side, corner_out, corner_in, up, lo in (("R", 36, 39, (37, 38), (41, 40)), ("L", 45, 42, (44, 43), (46, 47))):
         lids = eyelid_points(surface, f, side)
