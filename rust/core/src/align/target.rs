@@ -3,12 +3,17 @@
 use glam::{DMat3, DVec3, Vec3};
 use kiddo::SquaredEuclidean;
 use kiddo::immutable::float::kdtree::ImmutableKdTree;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicU32, Ordering};
 
 use super::{AlignError, Normalisation, check_points, search};
 use crate::cleanup::normals::vertex_normals;
 use crate::mesh::Mesh;
 use crate::surface::closest_on_triangle;
 use crate::topology::Topology;
+
+/// No closest vertex known yet (see [`AlignTarget::closest_point_from`]).
+pub(crate) const NO_VERTEX: u32 = u32::MAX;
 
 /// A k-d tree over 3-D points, items numbered as the input slice.
 pub(crate) type PointTree = ImmutableKdTree<f32, u32, 3, 32>;
@@ -54,6 +59,104 @@ pub struct AlignTarget {
     /// Area-weighted vertex normals of the template surface, normalised (empty without a
     /// surface).
     pub(crate) normals: Vec<Vec3>,
+    /// For finding closest vertices by walking the surface (without a surface, none).
+    neighbourhoods: Option<Neighbourhoods>,
+}
+
+/// Each template vertex's neighbourhood (the vertices up to two edges away), and its
+/// *clearance*: a lower bound on the distance from it to every vertex outside that.
+///
+/// A point `p` whose closest vertex among `v` and `v`'s neighbourhood is `v` itself, at less
+/// than half `v`'s clearance, has `v` as its closest vertex of all: any vertex `w` outside is
+/// at least `clearance - |p - v| > |p - v|` from it (triangle inequality). So the closest
+/// vertex can be found by walking from a good guess (the last iteration's) to a local minimum
+/// and, where the certificate holds, without the tree: exactly the vertex a tree query gives.
+/// Two edges rather than one: a clearance of about two edge lengths certifies the pairs of
+/// a scan lying a few millimetres off the template, one edge length only the closest.
+///
+/// On a 100k-point scan (`profile_align` dense) 58% of the pairings were certified and the
+/// alignment went from about 490 to 450 ms (medians of 3 x 5 runs alternated with the tree-only
+/// build), the same pose to the last digit printed. The points that stay with the tree are the
+/// first iteration's of each run and those far off the template (hair, the trimmed part).
+///
+/// Tried before and not kept: the same walk without the certificate. Faster (527 -> 251 ms),
+/// but it stops short where the surface turns back, and on the ICT scenario tests clean poses
+/// ended 2.9 to 3.9 degrees off with full confidence; with the tree as a fallback only beyond
+/// two mean edge lengths, the 30%-cut scenario lost 13 poses in 16 actors, its hops ranked by
+/// objectives the short walks spoiled.
+struct Neighbourhoods {
+    offsets: Vec<u32>,
+    neighbours: Vec<u32>,
+    /// Bits of an `f32`, NaN until first needed: only the vertices walks end at need one.
+    clearance: Vec<AtomicU32>,
+}
+
+/// Steps a walk takes at most before the tree is asked instead.
+const MAX_WALK: usize = 8;
+
+impl Neighbourhoods {
+    fn new(vertex_count: usize, topology: &Topology) -> Self {
+        let n = vertex_count;
+        let mut ring = vec![Vec::new(); n];
+        for &[a, b] in topology.edges() {
+            ring[a as usize].push(b);
+            ring[b as usize].push(a);
+        }
+        let rows: Vec<Vec<u32>> = (0..n)
+            .into_par_iter()
+            .map(|v| {
+                let mut row: Vec<u32> = ring[v]
+                    .iter()
+                    .flat_map(|&w| std::iter::once(w).chain(ring[w as usize].iter().copied()))
+                    .filter(|&w| w as usize != v)
+                    .collect();
+                row.sort_unstable();
+                row.dedup();
+                row
+            })
+            .collect();
+        let mut offsets = Vec::with_capacity(n + 1);
+        offsets.push(0u32);
+        for row in &rows {
+            offsets.push(offsets.last().unwrap() + row.len() as u32);
+        }
+        Self {
+            offsets,
+            neighbours: rows.concat(),
+            clearance: (0..n).map(|_| AtomicU32::new(f32::NAN.to_bits())).collect(),
+        }
+    }
+
+    fn of(&self, v: u32) -> &[u32] {
+        &self.neighbours[self.offsets[v as usize] as usize..self.offsets[v as usize + 1] as usize]
+    }
+
+    /// See [`Neighbourhoods`]; computed on first use from the tree and kept.
+    fn clearance(&self, v: u32, points: &[Vec3], tree: &PointTree) -> f32 {
+        let known = f32::from_bits(self.clearance[v as usize].load(Ordering::Relaxed));
+        if !known.is_nan() {
+            return known;
+        }
+        let around = self.of(v);
+        // The neighbourhood, the vertex itself and at least one vertex more: the first found
+        // outside the neighbourhood, or, when all are inside, the farthest found bounds it.
+        let count = (around.len() + 2).min(points.len());
+        let found = tree.nearest_n::<SquaredEuclidean>(
+            &points[v as usize].to_array(),
+            std::num::NonZero::new(count).expect("a target has points"),
+        );
+        let clearance = if count == points.len() && around.len() + 1 == points.len() {
+            f32::INFINITY
+        } else {
+            found
+                .iter()
+                .find(|f| f.item != v && around.binary_search(&f.item).is_err())
+                .or(found.last())
+                .map_or(f32::INFINITY, |f| f.distance.sqrt())
+        };
+        self.clearance[v as usize].store(clearance.to_bits(), Ordering::Relaxed);
+        clearance
+    }
 }
 
 impl AlignTarget {
@@ -91,6 +194,7 @@ impl AlignTarget {
             region,
             normalisation,
             normals: Vec::new(),
+            neighbourhoods: None,
         })
     }
 
@@ -98,7 +202,9 @@ impl AlignTarget {
     /// are paired with the closest point of the template's surface.
     pub fn from_mesh(mesh: &Mesh, region: Option<&[u32]>) -> Result<Self, AlignError> {
         let mut target = Self::new(mesh.positions(), region)?;
-        target.surface = Some(Topology::new(mesh.vertex_count(), mesh.triangles()));
+        let topology = Topology::new(mesh.vertex_count(), mesh.triangles());
+        target.neighbourhoods = Some(Neighbourhoods::new(mesh.vertex_count(), &topology));
+        target.surface = Some(topology);
         // For the polish's sliding hops (`search::sliding_hops`).
         target.normals = vertex_normals(&target.points, mesh.triangles());
         Ok(target)
@@ -107,19 +213,52 @@ impl AlignTarget {
     /// Squared distance to, and position of, the closest template point to `p`: on the surface
     /// when there is one (among the triangles around the closest vertex, which is where the
     /// closest surface point lies unless the surface folds back within one edge length).
-    ///
-    /// Tried and not kept: finding the closest vertex by walking from each scan point's closest
-    /// vertex at the previous ICP iteration (steps to the closest closer neighbour) instead of
-    /// searching the tree. It halved the alignment of a 100k-point scan (`profile_align`
-    /// dense: 527 -> 251 ms, the pose within 0.02 degrees), but the walk stops short where the
-    /// surface turns back, and on the ICT scenario tests (run partly) at least six clean poses
-    /// then ended 2.9 to 3.9 degrees off with full confidence. With the tree as a fallback
-    /// wherever the walk ended farther than two mean edge lengths from the point, dense took
-    /// 339 ms and the hair scenario still landed 200 of 200, but the 30%-cut one lost at least
-    /// 13 poses in its first 16 actors, most 3 to 6 degrees off and reported as success: its
-    /// hops are ranked by objectives that the short walks spoil.
+    #[cfg(test)]
     pub(crate) fn closest_point(&self, p: Vec3) -> (f32, Vec3) {
         let (distance, vertex) = closest(&self.tree, p);
+        self.closest_point_around(p, vertex, distance)
+    }
+
+    /// [`AlignTarget::closest_point`], starting from a guess of the closest vertex (the one
+    /// found for the same scan point at the last iteration, or [`NO_VERTEX`]); also returns
+    /// the closest vertex, the next call's guess. See [`Neighbourhoods`].
+    pub(crate) fn closest_point_from(&self, p: Vec3, guess: u32) -> (f32, Vec3, u32) {
+        let (distance, vertex) = self
+            .walk(p, guess)
+            .unwrap_or_else(|| closest(&self.tree, p));
+        let (distance, point) = self.closest_point_around(p, vertex, distance);
+        (distance, point, vertex)
+    }
+
+    /// The closest vertex to `p` and its squared distance, by walking from `guess`, when the
+    /// walk's end is certainly the closest.
+    fn walk(&self, p: Vec3, guess: u32) -> Option<(f32, u32)> {
+        let around = self.neighbourhoods.as_ref()?;
+        let mut vertex = guess;
+        let mut distance = p.distance_squared(*self.points.get(guess as usize)?);
+        for _ in 0..MAX_WALK {
+            let (closer, closer_distance) =
+                around
+                    .of(vertex)
+                    .iter()
+                    .fold((vertex, distance), |best, &w| {
+                        let d = p.distance_squared(self.points[w as usize]);
+                        if d < best.1 { (w, d) } else { best }
+                    });
+            if closer == vertex {
+                let clearance = around.clearance(vertex, &self.points, &self.tree);
+                // The margin keeps rounding from ever deciding otherwise than the tree.
+                let clear = 2.0 * distance.sqrt() < clearance * (1.0 - 1e-5);
+                return clear.then_some((distance, vertex));
+            }
+            (vertex, distance) = (closer, closer_distance);
+        }
+        None
+    }
+
+    /// [`AlignTarget::closest_point`] when the closest vertex (at squared distance
+    /// `distance`) is already known.
+    fn closest_point_around(&self, p: Vec3, vertex: u32, distance: f32) -> (f32, Vec3) {
         let vertex_point = self.points[vertex as usize];
         let Some(surface) = &self.surface else {
             return (distance, vertex_point);
@@ -166,6 +305,65 @@ fn least_spread_axis(points: &[Vec3]) -> DVec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Two sheets joined along one side (a fold), a fifth of an edge apart there and opening
+    /// up away from it, and points around them: every pairing agrees with the tree's, and the
+    /// walk certifies many of them.
+    #[test]
+    fn walks_find_the_closest_vertex_the_tree_finds() {
+        let n = 12u32;
+        let mut points = Vec::new();
+        for sheet in 0..2 {
+            for i in 0..n * n {
+                let (x, y) = ((i % n) as f32, (i / n) as f32);
+                let z = sheet as f32 * (0.2 + 0.4 * x);
+                points.push(Vec3::new(x + 0.3 * sheet as f32, y, z));
+            }
+        }
+        let mut triangles = Vec::new();
+        for sheet in 0..2 {
+            let o = sheet * n * n;
+            for i in (0..(n - 1) * n).filter(|i| i % n != n - 1) {
+                triangles.push([o + i, o + i + 1, o + i + n + 1]);
+                triangles.push([o + i, o + i + n + 1, o + i + n]);
+            }
+        }
+        // The fold: the sheets' first columns joined.
+        for j in 0..n - 1 {
+            let (a, b) = (j * n, (j + 1) * n);
+            triangles.push([a, b, n * n + a]);
+            triangles.push([b, n * n + b, n * n + a]);
+        }
+        let mesh = Mesh::from_triangles(points, &triangles).unwrap();
+        let target = AlignTarget::from_mesh(&mesh, None).unwrap();
+        let mut state = 12345u64;
+        let mut random = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let (mut walked, mut guess) = (0, NO_VERTEX);
+        for _ in 0..20_000 {
+            let raw = Vec3::new(
+                random() * 14.0 - 1.0,
+                random() * 14.0 - 1.0,
+                random() * 3.0 - 1.0,
+            );
+            let p = target.normalisation.forward.apply(raw);
+            let (tree_distance, tree_point) = target.closest_point(p);
+            let (distance, point, vertex) = target.closest_point_from(p, guess);
+            assert_eq!((distance, point), (tree_distance, tree_point), "at {raw}");
+            walked += usize::from(target.walk(p, guess).is_some());
+            // Every other query starts from the last answer, the others from a random vertex.
+            guess = if random() < 0.5 {
+                vertex
+            } else {
+                (random() * 287.0) as u32
+            };
+        }
+        assert!(walked > 4_000, "only {walked} walks certified");
+    }
 
     #[test]
     fn pairs_land_between_vertices_on_a_mesh() {

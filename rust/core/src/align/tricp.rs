@@ -22,7 +22,7 @@ use rayon::prelude::*;
 
 use super::Similarity;
 use super::horn::absolute_orientation;
-use super::target::{AlignTarget, close};
+use super::target::{AlignTarget, NO_VERTEX, close};
 
 /// The exponent of the overlap penalty in the TrICP objective (Chetverikov et al. use 2).
 const LAMBDA: i32 = 2;
@@ -100,8 +100,9 @@ pub fn trimmed_icp(
     let mut pairs = Vec::with_capacity(points.len());
     let mut spare = Vec::with_capacity(points.len());
     let (mut from, mut to) = (Vec::new(), Vec::new());
-    let evaluate = |transform: Similarity, pairs: &mut Vec<Pair>, solves: usize| {
-        pair_up(points, target, &transform, pairing, pairs);
+    let mut guesses = vec![NO_VERTEX; points.len()];
+    let mut evaluate = |transform: Similarity, pairs: &mut Vec<Pair>, solves: usize| {
+        pair_up(points, target, &transform, pairing, &mut guesses, pairs);
         let (kept, mse) = trim(pairs, overlap);
         let fraction = kept as f64 / points.len() as f64;
         (
@@ -276,20 +277,27 @@ impl Step {
     }
 }
 
-/// Closest template point of every transformed scan point.
+/// Closest template point of every transformed scan point. `guesses` holds each scan
+/// point's closest template vertex at the last call (or [`NO_VERTEX`]), where the search for
+/// the new one starts, and is brought up to date.
 fn pair_up(
     points: &[Vec3],
     target: &AlignTarget,
     transform: &Similarity,
     pairing: Pairing,
+    guesses: &mut [u32],
     pairs: &mut Vec<Pair>,
 ) {
     let linear = transform.linear_f32();
     let shift = transform.translation.as_vec3();
-    let pair = |(i, &p): (usize, &Vec3)| {
+    let pair = |(i, (&p, guess)): (usize, (&Vec3, &mut u32))| {
         let q = linear * p + shift;
         let (distance, template) = match pairing {
-            Pairing::Exact => target.closest_point(q),
+            Pairing::Exact => {
+                let (distance, template, vertex) = target.closest_point_from(q, *guess);
+                *guess = vertex;
+                (distance, template)
+            }
             Pairing::Approximate => {
                 let (distance, vertex) = close(&target.tree, q);
                 (distance, target.points[vertex as usize])
@@ -302,10 +310,12 @@ fn pair_up(
         }
     };
     pairs.clear();
+    let with_guesses = points.iter().zip(guesses.iter_mut()).enumerate();
     if points.len() >= PARALLEL_PAIRING {
-        pairs.par_extend(points.par_iter().enumerate().map(pair));
+        let with_guesses = points.par_iter().zip(guesses.par_iter_mut()).enumerate();
+        pairs.par_extend(with_guesses.map(pair));
     } else {
-        pairs.extend(points.iter().enumerate().map(pair));
+        pairs.extend(with_guesses.map(pair));
     }
 }
 
