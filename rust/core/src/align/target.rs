@@ -3,7 +3,6 @@
 use glam::{DMat3, DVec3, Vec3};
 use kiddo::SquaredEuclidean;
 use kiddo::immutable::float::kdtree::ImmutableKdTree;
-use rayon::prelude::*;
 use std::sync::atomic::{AtomicU32, Ordering};
 
 use super::{AlignError, Normalisation, check_points, search};
@@ -97,32 +96,49 @@ const MAX_WALK: usize = 8;
 impl Neighbourhoods {
     fn new(vertex_count: usize, topology: &Topology) -> Self {
         let n = vertex_count;
-        let mut ring = vec![Vec::new(); n];
+        // The one-ring, as compressed rows.
+        let mut ring_offsets = vec![0u32; n + 1];
         for &[a, b] in topology.edges() {
-            ring[a as usize].push(b);
-            ring[b as usize].push(a);
+            ring_offsets[a as usize + 1] += 1;
+            ring_offsets[b as usize + 1] += 1;
         }
-        let rows: Vec<Vec<u32>> = (0..n)
-            .into_par_iter()
-            .map(|v| {
-                let mut row: Vec<u32> = ring[v]
-                    .iter()
-                    .flat_map(|&w| std::iter::once(w).chain(ring[w as usize].iter().copied()))
-                    .filter(|&w| w as usize != v)
-                    .collect();
-                row.sort_unstable();
-                row.dedup();
-                row
-            })
-            .collect();
+        for i in 0..n {
+            ring_offsets[i + 1] += ring_offsets[i];
+        }
+        let mut cursor = ring_offsets.clone();
+        let mut ring = vec![0u32; ring_offsets[n] as usize];
+        for &[a, b] in topology.edges() {
+            for (from, to) in [(a, b), (b, a)] {
+                ring[cursor[from as usize] as usize] = to;
+                cursor[from as usize] += 1;
+            }
+        }
+        let ring_of = |v: u32| {
+            &ring[ring_offsets[v as usize] as usize..ring_offsets[v as usize + 1] as usize]
+        };
+        // The two-ring: each vertex's neighbours and theirs, once each (`seen` holds the
+        // vertex whose row last took a vertex), sorted for the clearance's lookups.
         let mut offsets = Vec::with_capacity(n + 1);
         offsets.push(0u32);
-        for row in &rows {
-            offsets.push(offsets.last().unwrap() + row.len() as u32);
+        let mut neighbours = Vec::with_capacity(3 * ring.len());
+        let mut seen = vec![u32::MAX; n];
+        for v in 0..n as u32 {
+            let start = neighbours.len();
+            seen[v as usize] = v;
+            for &w in ring_of(v) {
+                for x in std::iter::once(w).chain(ring_of(w).iter().copied()) {
+                    if seen[x as usize] != v {
+                        seen[x as usize] = v;
+                        neighbours.push(x);
+                    }
+                }
+            }
+            neighbours[start..].sort_unstable();
+            offsets.push(neighbours.len() as u32);
         }
         Self {
             offsets,
-            neighbours: rows.concat(),
+            neighbours,
             clearance: (0..n).map(|_| AtomicU32::new(f32::NAN.to_bits())).collect(),
         }
     }
