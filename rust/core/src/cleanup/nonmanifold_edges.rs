@@ -2,9 +2,11 @@
 //! the surface.
 //!
 //! Seed eq. 2: from each face at the edge, a breadth-first search over manifold edges reaches
-//! a facet set; the two largest sets are the surface and stay, the others go. The search is
-//! done once for the whole mesh (the sets are the classes of "joined through an edge with
-//! exactly two faces"), which gives the same sets as one search per edge at linear cost.
+//! a facet set; the two largest sets are the surface and stay, the others go. The sets are
+//! the classes of "joined through an edge with exactly two faces". Only which set is larger
+//! matters, and the surface is larger than any fin: the searches from the edges' faces stop
+//! once a set is known to be large ([`FacetSets::around`]), and label the whole mesh only
+//! when that does not decide.
 //!
 //! The strip cases of the seed: when a set is reached from two or more faces at the edge, a
 //! strip left the edge and reconnected to the surface further on. Its size says nothing
@@ -27,13 +29,39 @@ use crate::topology::Topology;
 /// second pass, which cost as much as the first on the whole mesh; the tests check that
 /// the clean mesh is edge-manifold.)
 pub fn resolve(work: &Work) -> (usize, Vec<bool>) {
+    resolve_with(work, |topology, edges| {
+        LARGE_SETS
+            .iter()
+            .find_map(|&limit| FacetSets::around(topology, edges, limit))
+            .unwrap_or_else(|| FacetSets::new(topology))
+    })
+}
+
+/// [`resolve`] with every face's set labelled, as before [`FacetSets::around`]: for the
+/// tests that check both give the same result. Also says whether `around` would have
+/// fallen back to it.
+#[cfg(test)]
+pub(super) fn resolve_labelling_every_face(work: &Work) -> (usize, Vec<bool>, bool) {
+    let topology = work.topology();
+    let edges = topology.non_manifold_edges();
+    let fell_back = LARGE_SETS
+        .iter()
+        .all(|&limit| FacetSets::around(topology, &edges, limit).is_none());
+    let (found, keep) = resolve_with(work, |topology, _| FacetSets::new(topology));
+    (found, keep, fell_back)
+}
+
+fn resolve_with(
+    work: &Work,
+    sets_of: impl Fn(&Topology, &[u32]) -> FacetSets,
+) -> (usize, Vec<bool>) {
     let topology = work.topology();
     let edges = topology.non_manifold_edges();
     let mut keep = vec![true; work.triangles.len()];
     if edges.is_empty() {
         return (0, keep);
     }
-    let sets = FacetSets::new(topology);
+    let sets = sets_of(topology, &edges);
     let mut drop = vec![false; keep.len()];
     for &e in &edges {
         for f in faces_to_drop(work, topology, &sets, e as usize) {
@@ -47,52 +75,174 @@ pub fn resolve(work: &Work) -> (usize, Vec<bool>) {
     (edges.len(), keep)
 }
 
-/// Faces joined through manifold edges (exactly two faces), labelled.
+/// Faces joined through manifold edges (exactly two faces), in sets; sets are ranked by
+/// [`Rank`].
 struct FacetSets {
+    /// The search that reached each face (`u32::MAX`: none did).
     label: Vec<u32>,
-    size: Vec<u32>,
+    /// The set of each search: searches that met are one set, named by the earliest.
+    joined: Vec<u32>,
+    /// Per set.
+    rank: Vec<Rank>,
     /// Sets to remove entirely (eq. 2 losers), decided per edge.
     whole: std::cell::RefCell<Vec<bool>>,
 }
 
+/// Larger sets rank first, then the set whose first face comes first, so that the choice
+/// does not depend on the order of the faces at an edge.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+struct Rank {
+    size: std::cmp::Reverse<u32>,
+    first_face: u32,
+}
+
+/// Faces a search from an edge's face labels before its set counts as large (see
+/// [`FacetSets::around`]), tried in turn until no edge has two large sets. Hair fins and
+/// eyelash sheets are tens to hundreds of faces; every non-manifold edge on the surface
+/// costs a search of the limit's size, so it starts small.
+const LARGE_SETS: [u32; 2] = [64, 1024];
+
 impl FacetSets {
+    /// Every face labelled: the sets are searched from each face in turn.
     fn new(topology: &Topology) -> Self {
         let faces = topology.triangles().len();
         let mut label = vec![u32::MAX; faces];
-        let mut size = Vec::new();
-        let mut queue = VecDeque::new();
-        for start in 0..faces {
-            if label[start] != u32::MAX {
-                continue;
+        let mut rank = Vec::new();
+        for start in 0..faces as u32 {
+            if label[start as usize] == u32::MAX {
+                let id = rank.len() as u32;
+                let searched = search(topology, start, id, &mut label, u32::MAX);
+                rank.push(searched.rank());
             }
-            let id = size.len() as u32;
-            label[start] = id;
-            queue.push_back(start);
-            let mut count = 0;
-            while let Some(f) = queue.pop_front() {
-                count += 1;
-                for e in topology.face_edges(f) {
-                    let neighbours = topology.edge_faces(e as usize);
-                    if neighbours.len() != 2 {
-                        continue;
-                    }
-                    for &g in neighbours {
-                        if label[g as usize] == u32::MAX {
-                            label[g as usize] = id;
-                            queue.push_back(g as usize);
-                        }
-                    }
-                }
-            }
-            size.push(count);
         }
-        let whole = std::cell::RefCell::new(vec![false; size.len()]);
-        Self { label, size, whole }
+        Self::of_searches(label, (0..rank.len() as u32).collect(), rank)
+    }
+
+    /// Only the sets at the non-manifold `edges`, each searched from the edges' faces and
+    /// stopped after `limit` faces. A search that ends before, meeting no other, is a
+    /// whole set, its size and first face exact. One that is stopped, or runs into the faces
+    /// of an earlier one (which can only be a stopped one: a whole set has no faces left to
+    /// meet), is part of a large set, the surface, which outranks every small one. That is
+    /// all eq. 2 asks as long as no edge has two large sets; when one has (two searches of
+    /// the surface that never met look alike), None: the sets are then told apart by
+    /// labelling every face ([`Self::new`]).
+    ///
+    /// Labelling every face took 22-25 ms on the cleanup benchmark's 350k-triangle scan,
+    /// whose 200 non-manifold edges hold hair fins of a few faces each; these searches take
+    /// 2-3 ms there.
+    fn around(topology: &Topology, edges: &[u32], limit: u32) -> Option<Self> {
+        let mut label = vec![u32::MAX; topology.triangles().len()];
+        let (mut joined, mut rank, mut large) = (Vec::new(), Vec::new(), Vec::new());
+        for &e in edges {
+            for &start in topology.edge_faces(e as usize) {
+                if label[start as usize] != u32::MAX {
+                    continue;
+                }
+                let id = rank.len() as u32;
+                let searched = search(topology, start, id, &mut label, limit);
+                let met: Vec<u32> = searched.met.iter().map(|&m| joined[m as usize]).collect();
+                let set = met.iter().copied().min().unwrap_or(id);
+                for other in joined.iter_mut().filter(|s| met.contains(s)) {
+                    *other = set;
+                }
+                joined.push(set);
+                large.push(searched.count >= limit || !met.is_empty());
+                rank.push(searched.rank());
+            }
+        }
+        let one_large_set_at_every_edge = edges.iter().all(|&e| {
+            let searches = topology
+                .edge_faces(e as usize)
+                .iter()
+                .map(|&f| label[f as usize]);
+            let mut large_sets = searches
+                .filter(|&s| large[s as usize])
+                .map(|s| joined[s as usize]);
+            let first = large_sets.next();
+            large_sets.all(|s| Some(s) == first)
+        });
+        if !one_large_set_at_every_edge {
+            return None;
+        }
+        // A large set outranks every small one, and is never compared with another.
+        for (r, _) in rank.iter_mut().zip(&large).filter(|(_, large)| **large) {
+            r.size = std::cmp::Reverse(u32::MAX);
+        }
+        Some(Self::of_searches(label, joined, rank))
+    }
+
+    fn of_searches(label: Vec<u32>, joined: Vec<u32>, rank: Vec<Rank>) -> Self {
+        let whole = std::cell::RefCell::new(vec![false; rank.len()]);
+        Self {
+            label,
+            joined,
+            rank,
+            whole,
+        }
+    }
+
+    /// The set of a face that a search reached (every face at a non-manifold edge).
+    fn of(&self, face: u32) -> u32 {
+        self.joined[self.label[face as usize] as usize]
     }
 
     fn dropped_whole(&self, face: usize, drop: &[bool]) -> bool {
-        drop[face] || self.whole.borrow()[self.label[face] as usize]
+        let label = self.label[face];
+        drop[face]
+            || (label != u32::MAX && self.whole.borrow()[self.joined[label as usize] as usize])
     }
+}
+
+/// Where a [`search`] stopped: how many faces it labelled, the first of them (the lowest
+/// index), and the other searches whose faces it ran into.
+struct Searched {
+    count: u32,
+    first_face: u32,
+    met: Vec<u32>,
+}
+
+impl Searched {
+    fn rank(&self) -> Rank {
+        Rank {
+            size: std::cmp::Reverse(self.count),
+            first_face: self.first_face,
+        }
+    }
+}
+
+/// Breadth-first search over manifold edges from `start`, labelling the faces it reaches
+/// `id`, until it has labelled `limit` faces.
+fn search(topology: &Topology, start: u32, id: u32, label: &mut [u32], limit: u32) -> Searched {
+    let mut queue = VecDeque::from([start]);
+    label[start as usize] = id;
+    let mut searched = Searched {
+        count: 1,
+        first_face: start,
+        met: Vec::new(),
+    };
+    while let Some(f) = queue.pop_front() {
+        for e in topology.face_edges(f as usize) {
+            let neighbours = topology.edge_faces(e as usize);
+            if neighbours.len() != 2 {
+                continue;
+            }
+            for &g in neighbours {
+                let other = label[g as usize];
+                if other == u32::MAX {
+                    if searched.count == limit {
+                        return searched;
+                    }
+                    label[g as usize] = id;
+                    queue.push_back(g);
+                    searched.count += 1;
+                    searched.first_face = searched.first_face.min(g);
+                } else if other != id && !searched.met.contains(&other) {
+                    searched.met.push(other);
+                }
+            }
+        }
+    }
+    searched
 }
 
 /// Faces (topology indices) to cut at non-manifold edge `e`; marks losing sets as whole.
@@ -100,14 +250,14 @@ fn faces_to_drop(work: &Work, topology: &Topology, sets: &FacetSets, e: usize) -
     let faces = topology.edge_faces(e);
     let mut by_set: Vec<(u32, Vec<u32>)> = Vec::new();
     for &f in faces {
-        let set = sets.label[f as usize];
+        let set = sets.of(f);
         match by_set.iter_mut().find(|(s, _)| *s == set) {
             Some((_, members)) => members.push(f),
             None => by_set.push((set, vec![f])),
         }
     }
-    // Largest set first (eq. 2); ties by label, so the choice does not depend on face order.
-    by_set.sort_by_key(|(s, _)| (std::cmp::Reverse(sets.size[*s as usize]), *s));
+    // Largest set first (eq. 2).
+    by_set.sort_by_key(|(s, _)| sets.rank[*s as usize]);
 
     let edge = topology.edges()[e];
     let wing = |f: u32| wing(work, topology, f, edge);
@@ -125,7 +275,7 @@ fn faces_to_drop(work: &Work, topology: &Topology, sets: &FacetSets, e: usize) -
             .expect("a set has a face");
         [first, second]
     };
-    let kept_sets = [sets.label[kept[0] as usize], sets.label[kept[1] as usize]];
+    let kept_sets = [sets.of(kept[0]), sets.of(kept[1])];
     let mut whole = sets.whole.borrow_mut();
     for (set, _) in &by_set {
         if !kept_sets.contains(set) {

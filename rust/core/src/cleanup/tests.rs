@@ -649,6 +649,56 @@ fn strips_reconnected_at_both_ends_are_removed() {
     assert_manifold_single(&outcome.cleaned);
 }
 
+/// Facet sets searched only around the non-manifold edges (stopped once large) decide as
+/// labelling every face does: on a surface larger than a search's limit, with fins and
+/// bridges, and with a large sheet on an edge, where the searches fall back to labelling.
+#[test]
+fn facet_sets_searched_around_the_edges_decide_as_labelling_every_face() {
+    let mut fins = grid(80);
+    inject_fins(&mut fins, 12, &mut Lcg(21));
+    inject_bridges(&mut fins, 4, &mut Lcg(22));
+    // And a ladder of 200 faces standing on one edge: a set larger than the first search
+    // limit, smaller than the second.
+    let (a, b) = (fins.triangles[3000][0], fins.triangles[3000][1]);
+    let (mut low_a, mut low_b) = (a, b);
+    for k in 1..=100 {
+        let up = Vec3::new(0.0, 0.0, k as f32 * 0.5);
+        let (pa, pb) = (fins.positions[a as usize], fins.positions[b as usize]);
+        let (high_a, high_b) = (fins.add_vertex(pa + up), fins.add_vertex(pb + up));
+        fins.inject([low_a, low_b, high_b]);
+        fins.inject([low_a, high_b, high_a]);
+        (low_a, low_b) = (high_a, high_b);
+    }
+    // A copy of the surface folded up along one column of its vertices, which it shares:
+    // the surface's and the copy's halves on either side meet at that column's edges, and
+    // two of the four are larger than a search's limit.
+    let mut sheets = grid(50);
+    let faces = sheets.triangles.len();
+    let copied: Vec<u32> = (0..sheets.positions.len())
+        .map(|v| {
+            let p = sheets.positions[v];
+            if p.x == 20.0 {
+                v as u32
+            } else {
+                sheets.add_vertex(p + Vec3::new(0.0, 0.0, 1.0 + (p.x - 20.0).abs()))
+            }
+        })
+        .collect();
+    for f in 0..faces {
+        let t = sheets.triangles[f].map(|v| copied[v as usize]);
+        sheets.inject(t);
+    }
+    for (name, scan) in [("fins and bridges", &fins), ("stacked sheets", &sheets)] {
+        let work = Work::from_mesh(&scan.mesh());
+        let (found, keep) = nonmanifold_edges::resolve(&work);
+        let (found_all, keep_all, fell_back) =
+            nonmanifold_edges::resolve_labelling_every_face(&work);
+        assert!(found > 0, "{name}");
+        assert_eq!((found, &keep), (found_all, &keep_all), "{name}");
+        assert_eq!(fell_back, name == "stacked sheets", "{name}");
+    }
+}
+
 #[test]
 fn pyramids_and_bowties_lose_their_fan() {
     let mut scan = grid(30);
