@@ -618,6 +618,13 @@ pub struct Components {
 impl Components {
     fn from_sets(sets: &mut DisjointSets) -> Self {
         let n = sets.parent.len();
+        // The usual case after the first cleanup pass: one component, nothing to rank.
+        if sets.count() == 1 {
+            return Self {
+                labels: vec![0; n],
+                sizes: vec![n as u32],
+            };
+        }
         let roots: Vec<usize> = (0..n).map(|i| sets.find(i)).collect();
         let mut size_of_root = vec![0u32; n];
         let mut first_of_root = vec![usize::MAX; n];
