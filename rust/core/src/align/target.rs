@@ -154,22 +154,17 @@ impl Neighbourhoods {
             return known;
         }
         let around = self.of(v);
-        // The neighbourhood, the vertex itself and at least one vertex more: the first found
-        // outside the neighbourhood, or, when all are inside, the farthest found bounds it.
+        // The neighbourhood, the vertex itself and one vertex more: when the mesh has more,
+        // one of those found lies outside, and the first is the nearest outside.
         let count = (around.len() + 2).min(points.len());
         let found = tree.nearest_n::<SquaredEuclidean>(
             &points[v as usize].to_array(),
             std::num::NonZero::new(count).expect("a target has points"),
         );
-        let clearance = if count == points.len() && around.len() + 1 == points.len() {
-            f32::INFINITY
-        } else {
-            found
-                .iter()
-                .find(|f| f.item != v && around.binary_search(&f.item).is_err())
-                .or(found.last())
-                .map_or(f32::INFINITY, |f| f.distance.sqrt())
-        };
+        let clearance = found
+            .iter()
+            .find(|f| f.item != v && around.binary_search(&f.item).is_err())
+            .map_or(f32::INFINITY, |f| f.distance.sqrt());
         self.clearance[v as usize].store(clearance.to_bits(), Ordering::Relaxed);
         clearance
     }

@@ -310,12 +310,12 @@ fn pair_up(
         }
     };
     pairs.clear();
-    let with_guesses = points.iter().zip(guesses.iter_mut()).enumerate();
     if points.len() >= PARALLEL_PAIRING {
-        let with_guesses = points.par_iter().zip(guesses.par_iter_mut()).enumerate();
-        pairs.par_extend(with_guesses.map(pair));
+        let with_guesses = points.par_iter().zip(guesses.par_iter_mut());
+        pairs.par_extend(with_guesses.enumerate().map(pair));
     } else {
-        pairs.extend(with_guesses.map(pair));
+        let with_guesses = points.iter().zip(guesses.iter_mut());
+        pairs.extend(with_guesses.enumerate().map(pair));
     }
 }
 
