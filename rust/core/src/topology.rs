@@ -279,6 +279,12 @@ impl Topology {
         self.face_edges[face]
     }
 
+    /// Each vertex's neighbours: the other ends of its edges.
+    pub fn vertex_neighbours(&self) -> Rows {
+        let ends = self.edges.iter().flat_map(|&[a, b]| [(a, b), (b, a)]);
+        Rows::from_pairs(self.vertex_count, ends)
+    }
+
     pub fn vertex_faces(&self, vertex: usize) -> &[u32] {
         self.vertex_faces.row(vertex)
     }

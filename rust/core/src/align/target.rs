@@ -94,39 +94,20 @@ struct Neighbourhoods {
 const MAX_WALK: usize = 8;
 
 impl Neighbourhoods {
-    fn new(vertex_count: usize, topology: &Topology) -> Self {
-        let n = vertex_count;
-        // The one-ring, as compressed rows.
-        let mut ring_offsets = vec![0u32; n + 1];
-        for &[a, b] in topology.edges() {
-            ring_offsets[a as usize + 1] += 1;
-            ring_offsets[b as usize + 1] += 1;
-        }
-        for i in 0..n {
-            ring_offsets[i + 1] += ring_offsets[i];
-        }
-        let mut cursor = ring_offsets.clone();
-        let mut ring = vec![0u32; ring_offsets[n] as usize];
-        for &[a, b] in topology.edges() {
-            for (from, to) in [(a, b), (b, a)] {
-                ring[cursor[from as usize] as usize] = to;
-                cursor[from as usize] += 1;
-            }
-        }
-        let ring_of = |v: u32| {
-            &ring[ring_offsets[v as usize] as usize..ring_offsets[v as usize + 1] as usize]
-        };
+    fn new(topology: &Topology) -> Self {
+        let n = topology.vertex_count();
+        let ring = topology.vertex_neighbours();
         // The two-ring: each vertex's neighbours and theirs, once each (`seen` holds the
         // vertex whose row last took a vertex), sorted for the clearance's lookups.
         let mut offsets = Vec::with_capacity(n + 1);
         offsets.push(0u32);
-        let mut neighbours = Vec::with_capacity(3 * ring.len());
+        let mut neighbours = Vec::new();
         let mut seen = vec![u32::MAX; n];
         for v in 0..n as u32 {
             let start = neighbours.len();
             seen[v as usize] = v;
-            for &w in ring_of(v) {
-                for x in std::iter::once(w).chain(ring_of(w).iter().copied()) {
+            for &w in ring.row(v as usize) {
+                for x in std::iter::once(w).chain(ring.row(w as usize).iter().copied()) {
                     if seen[x as usize] != v {
                         seen[x as usize] = v;
                         neighbours.push(x);
@@ -214,7 +195,7 @@ impl AlignTarget {
     pub fn from_mesh(mesh: &Mesh, region: Option<&[u32]>) -> Result<Self, AlignError> {
         let mut target = Self::new(mesh.positions(), region)?;
         let topology = Topology::new(mesh.vertex_count(), mesh.triangles());
-        target.neighbourhoods = Some(Neighbourhoods::new(mesh.vertex_count(), &topology));
+        target.neighbourhoods = Some(Neighbourhoods::new(&topology));
         target.surface = Some(topology);
         // For the polish's sliding hops (`search::sliding_hops`).
         target.normals = vertex_normals(&target.points, mesh.triangles());

@@ -20,7 +20,7 @@ use std::collections::VecDeque;
 use glam::Vec3;
 
 use super::work::Work;
-use crate::topology::Topology;
+use crate::topology::{DisjointSets, Topology};
 
 /// Returns the number of non-manifold edges found and which triangles to keep.
 ///
@@ -80,7 +80,7 @@ fn resolve_with(
 struct FacetSets {
     /// The search that reached each face (`u32::MAX`: none did).
     label: Vec<u32>,
-    /// The set of each search: searches that met are one set, named by the earliest.
+    /// The set of each search: searches that met are one set, named by one of them.
     joined: Vec<u32>,
     /// Per set.
     rank: Vec<Rank>,
@@ -132,7 +132,13 @@ impl FacetSets {
     /// 2-3 ms there.
     fn around(topology: &Topology, edges: &[u32], limit: u32) -> Option<Self> {
         let mut label = vec![u32::MAX; topology.triangles().len()];
-        let (mut joined, mut rank, mut large) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut rank, mut large) = (Vec::new(), Vec::new());
+        // Searches that met are one set. There is at most one search per face at an edge.
+        let starts = edges
+            .iter()
+            .map(|&e| topology.edge_faces(e as usize).len())
+            .sum();
+        let mut sets = DisjointSets::new(starts);
         for &e in edges {
             for &start in topology.edge_faces(e as usize) {
                 if label[start as usize] != u32::MAX {
@@ -140,16 +146,14 @@ impl FacetSets {
                 }
                 let id = rank.len() as u32;
                 let searched = search(topology, start, id, &mut label, limit);
-                let met: Vec<u32> = searched.met.iter().map(|&m| joined[m as usize]).collect();
-                let set = met.iter().copied().min().unwrap_or(id);
-                for other in joined.iter_mut().filter(|s| met.contains(s)) {
-                    *other = set;
+                for &other in &searched.met {
+                    sets.union(id as usize, other as usize);
                 }
-                joined.push(set);
-                large.push(searched.count >= limit || !met.is_empty());
+                large.push(searched.count >= limit || !searched.met.is_empty());
                 rank.push(searched.rank());
             }
         }
+        let joined: Vec<u32> = (0..rank.len()).map(|id| sets.find(id) as u32).collect();
         let one_large_set_at_every_edge = edges.iter().all(|&e| {
             let searches = topology
                 .edge_faces(e as usize)
