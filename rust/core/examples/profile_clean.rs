@@ -1,5 +1,7 @@
 //! Times `cleanup::clean` and each of its steps on one mesh file (profiling aid).
 //! Usage: cargo run --release -p fidmark-core --example profile_clean -- SCAN [RUNS]
+//! [HOLE_RUNS]: with HOLE_RUNS, hole filling alone is timed that many more times, on copies
+//! of the mesh it gets (its share of the time is the largest and the noisiest).
 use std::time::Instant;
 
 use fidmark_core::cleanup::{
@@ -75,8 +77,29 @@ fn main() {
     step("components 3", &mut work, Some(keep));
     let _ = work.topology();
     step("(topology for holes)", &mut work, None);
+    let before_holes = work.clone();
     let report = holes::fill_all(&mut work, &options);
     step("holes", &mut work, None);
+    let hole_runs: usize = args
+        .next()
+        .map(|r| r.parse().expect("HOLE_RUNS is a number"))
+        .unwrap_or(0);
+    if hole_runs > 0 {
+        let mut times: Vec<f64> = (0..hole_runs)
+            .map(|_| {
+                let mut copy = before_holes.clone();
+                let start = Instant::now();
+                holes::fill_all(&mut copy, &options);
+                start.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        times.sort_by(f64::total_cmp);
+        println!(
+            "  holes alone: min {:.1} median {:.1} ms over {hole_runs} runs",
+            times[0],
+            times[hole_runs / 2]
+        );
+    }
     println!(
         "  filled {} skipped {}",
         report.filled,

@@ -22,8 +22,12 @@
 use std::collections::{HashMap, HashSet};
 
 use faer::Side;
+use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::prelude::*;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::linalg::cholesky::{
+    CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
+};
 use faer::sparse::{SparseColMat, Triplet};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
@@ -180,9 +184,12 @@ struct Patch<'a> {
     base: u32,
     added: Vec<Vec3>,
     triangles: Vec<[u32; 3]>,
-    /// Edge-length scale at every patch vertex (border and new).
-    scale: HashMap<u32, f32>,
-    uv: HashMap<u32, Vec2>,
+    /// Edge-length scale at every mesh vertex (from the context) and at every new one.
+    mesh_scale: &'a [f32],
+    added_scale: Vec<f32>,
+    /// UV at every border vertex and at every new one.
+    border_uv: HashMap<u32, Vec2>,
+    added_uv: Vec<Vec2>,
 }
 
 impl Patch<'_> {
@@ -193,9 +200,28 @@ impl Patch<'_> {
         }
     }
 
-    fn add_vertex(&mut self, position: Vec3) -> u32 {
+    /// Adds a vertex with its edge-length scale and UV; returns its number.
+    fn add_vertex(&mut self, position: Vec3, scale: f32, uv: Vec2) -> u32 {
         self.added.push(position);
+        self.added_scale.push(scale);
+        self.added_uv.push(uv);
         self.base + self.added.len() as u32 - 1
+    }
+
+    // Scales and UVs of new vertices are looked up in vectors, not in maps: the refinement
+    // reads them for every triangle in every round, and hashing was most of its time.
+    fn scale(&self, v: u32) -> f32 {
+        match v.checked_sub(self.base) {
+            Some(i) => self.added_scale[i as usize],
+            None => self.mesh_scale[v as usize],
+        }
+    }
+
+    fn uv(&self, v: u32) -> Vec2 {
+        match v.checked_sub(self.base) {
+            Some(i) => self.added_uv[i as usize],
+            None => self.border_uv[&v],
+        }
     }
 
     fn max_normal_angle(&self) -> f32 {
@@ -209,7 +235,7 @@ impl Patch<'_> {
             uvs: self
                 .triangles
                 .iter()
-                .map(|t| t.map(|v| self.uv[&v]))
+                .map(|t| t.map(|v| self.uv(v)))
                 .collect(),
             base: self.base,
             added: self.added,
@@ -280,14 +306,13 @@ fn fill(
         base: work.positions.len() as u32,
         added: Vec::new(),
         triangles,
-        scale: ring
-            .iter()
-            .map(|&v| (v, context.scale[v as usize]))
-            .collect(),
-        uv: ring
+        mesh_scale: &context.scale,
+        added_scale: Vec::new(),
+        border_uv: ring
             .iter()
             .map(|&v| (v, context.border_uv.get(&v).copied().unwrap_or(Vec2::ZERO)))
             .collect(),
+        added_uv: Vec::new(),
     };
     if options.fair_holes {
         refine(context, &mut patch);
@@ -602,16 +627,15 @@ fn refine(context: &Context, patch: &mut Patch) {
         for &t in &current {
             let [a, b, c] = t.map(|v| patch.position(v));
             let centre = (a + b + c) / 3.0;
-            let scale = t.iter().map(|v| patch.scale[v]).sum::<f32>() / 3.0;
-            let splits = t.iter().zip([a, b, c]).all(|(v, corner)| {
+            let scales = t.map(|v| patch.scale(v));
+            let scale = scales.iter().sum::<f32>() / 3.0;
+            let splits = scales.iter().zip([a, b, c]).all(|(&s, corner)| {
                 let d = DENSITY * centre.distance(corner);
-                d > scale && d > patch.scale[v]
+                d > scale && d > s
             });
             if splits {
-                let m = patch.add_vertex(centre);
-                patch.scale.insert(m, scale);
-                let uv = t.iter().map(|v| patch.uv[v]).sum::<Vec2>() / 3.0;
-                patch.uv.insert(m, uv);
+                let uv = t.iter().map(|&v| patch.uv(v)).sum::<Vec2>() / 3.0;
+                let m = patch.add_vertex(centre, scale, uv);
                 next.extend([[t[0], t[1], m], [t[1], t[2], m], [t[2], t[0], m]]);
                 split_any = true;
             } else {
@@ -664,17 +688,21 @@ fn relax(context: &Context, patch: &mut Patch) {
             .iter()
             .find(|&&v| v != a && v != b)
             .expect("third vertex");
-        let new_edge = edge_key(c, d);
-        if c == d
-            || made.contains(&new_edge)
-            || (!unmade.contains(&new_edge) && present.binary_search(&new_edge).is_ok())
-            || context.has_edge(c, d)
-        {
+        if c == d {
             continue;
         }
+        // The angles first: most sides looked at are already Delaunay, and the tests for
+        // an edge that exists already cost more (in the profile, half of the relaxation).
         let p = |v: u32| patch.position(v);
         let angle = |o: u32| (p(a) - p(o)).angle_between(p(b) - p(o));
         if angle(c) + angle(d) <= std::f32::consts::PI + 1e-4 {
+            continue;
+        }
+        let new_edge = edge_key(c, d);
+        if made.contains(&new_edge)
+            || (!unmade.contains(&new_edge) && present.binary_search(&new_edge).is_ok())
+            || context.has_edge(c, d)
+        {
             continue;
         }
         if !adjacency.flip(&mut patch.triangles, f, side, g) {
@@ -829,7 +857,7 @@ fn fair(
             .map(|&f| mesh_triangles[f as usize]);
         around[n + i].extend(mesh_faces);
     }
-    let mut symbolic: Option<SymbolicLlt<usize>> = None;
+    let mut symbolic: Option<SymbolicCholesky<usize>> = None;
     for _ in 0..ROUNDS {
         let rows: Vec<LaplacianRow> = around
             .iter()
@@ -885,14 +913,9 @@ fn fair(
         // factorisation are done once.
         let symbolic = match &symbolic {
             Some(symbolic) => symbolic,
-            None => symbolic.insert(
-                SymbolicLlt::try_new(matrix.symbolic(), Side::Lower)
-                    .map_err(|e| format!("the fairing system could not be ordered ({e:?})"))?,
-            ),
+            None => symbolic.insert(order_supernodal(&matrix)?),
         };
-        let llt = Llt::try_new_with_symbolic(symbolic.clone(), matrix.as_ref(), Side::Lower)
-            .map_err(|e| format!("the fairing system is not positive definite ({e:?})"))?;
-        let solution = llt.solve(&rhs);
+        let solution = solve_positive_definite(symbolic, &matrix, rhs)?;
         for (i, added) in patch.added.iter_mut().enumerate() {
             let q = Vec3::new(
                 solution[(i, 0)] as f32,
@@ -906,6 +929,54 @@ fn fair(
         }
     }
     Ok(())
+}
+
+/// The fill-reducing ordering (AMD) and symbolic Cholesky factorisation of a fairing
+/// system, always supernodal: faer's own choice for these patches is the simplicial one,
+/// which took twice as long to factorise a mouth opening's bi-Laplacian (3,100 unknowns,
+/// 5.8 against 2.9 ms per round).
+fn order_supernodal(matrix: &SparseColMat<usize, f64>) -> Result<SymbolicCholesky<usize>, String> {
+    let params = CholeskySymbolicParams {
+        supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+        ..Default::default()
+    };
+    factorize_symbolic_cholesky(
+        matrix.symbolic(),
+        Side::Lower,
+        SymmetricOrdering::Amd,
+        params,
+    )
+    .map_err(|e| format!("the fairing system could not be ordered ({e:?})"))
+}
+
+/// Solves `matrix x = rhs` by the Cholesky factorisation of `matrix` (its lower triangle)
+/// with the pattern `symbolic`.
+fn solve_positive_definite(
+    symbolic: &SymbolicCholesky<usize>,
+    matrix: &SparseColMat<usize, f64>,
+    mut rhs: Mat<f64>,
+) -> Result<Mat<f64>, String> {
+    let par = Par::Seq;
+    let scratch = symbolic
+        .factorize_numeric_llt_scratch::<f64>(par, Default::default())
+        .or(symbolic.solve_in_place_scratch::<f64>(rhs.ncols(), par));
+    let mut buffer = MemBuffer::try_new(scratch)
+        .map_err(|_| "no memory for the fairing system's factorisation".to_string())?;
+    let stack = MemStack::new(&mut buffer);
+    let mut factor = vec![0.0; symbolic.len_val()];
+    let llt = symbolic
+        .factorize_numeric_llt(
+            &mut factor,
+            matrix.as_ref(),
+            Side::Lower,
+            Default::default(),
+            par,
+            stack,
+            Default::default(),
+        )
+        .map_err(|e| format!("the fairing system is not positive definite ({e:?})"))?;
+    llt.solve_in_place_with_conj(faer::Conj::No, rhs.as_mut(), par, stack);
+    Ok(rhs)
 }
 
 /// Row `w` of the cotangent Laplacian before normalisation: `K(x)_w = sum_z c_wz (x_z -
