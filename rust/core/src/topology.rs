@@ -180,6 +180,23 @@ impl Topology {
     /// topology is known, and the cleanup's final counts read the result.
     pub fn with_appended(&self, vertex_count: usize, extra: &[[u32; 3]]) -> Self {
         debug_assert!(vertex_count >= self.vertex_count);
+        // The two adjacencies are independent: one per core.
+        let ((edges, edge_faces, face_edges), vertex_faces) = rayon::join(
+            || self.edges_with_appended(extra),
+            || self.vertex_faces_with_appended(vertex_count, extra),
+        );
+        Self {
+            vertex_count,
+            triangles: [&self.triangles[..], extra].concat(),
+            edges,
+            edge_faces,
+            face_edges,
+            vertex_faces,
+        }
+    }
+
+    /// For [`Self::with_appended`]: the edges, each edge's faces and each face's edges.
+    fn edges_with_appended(&self, extra: &[[u32; 3]]) -> (Vec<[u32; 2]>, Rows, Vec<[u32; 3]>) {
         let first = self.triangles.len() as u32;
         // The new sides by edge, in side order within each edge.
         let mut sides: Vec<([u32; 2], u32)> = extra
@@ -226,37 +243,33 @@ impl Topology {
             .map(|sides| sides.map(|e| renumbered[e as usize]))
             .chain(extra_edges)
             .collect();
-        // Each vertex's faces: its old ones, then its appended ones, in face order.
+        (edges, Rows { offsets, items }, face_edges)
+    }
+
+    /// For [`Self::with_appended`]: each vertex's faces, its old ones, then its appended
+    /// ones, in face order.
+    fn vertex_faces_with_appended(&self, vertex_count: usize, extra: &[[u32; 3]]) -> Rows {
+        let first = self.triangles.len() as u32;
         let mut corners: Vec<(u32, u32)> = extra
             .iter()
             .zip(first..)
             .flat_map(|(t, f)| t.map(|v| (v, f)))
             .collect();
         corners.sort_unstable();
-        let mut vertex_offsets = Vec::with_capacity(vertex_count + 1);
-        let mut vertex_items = Vec::with_capacity(self.vertex_faces.items.len() + corners.len());
+        let mut offsets = Vec::with_capacity(vertex_count + 1);
+        let mut items = Vec::with_capacity(self.vertex_faces.items.len() + corners.len());
         let mut next = corners.iter().peekable();
         for v in 0..vertex_count as u32 {
-            vertex_offsets.push(vertex_items.len() as u32);
+            offsets.push(items.len() as u32);
             if (v as usize) < self.vertex_count {
-                vertex_items.extend_from_slice(self.vertex_faces.row(v as usize));
+                items.extend_from_slice(self.vertex_faces.row(v as usize));
             }
             while let Some(&(_, f)) = next.next_if(|c| c.0 == v) {
-                vertex_items.push(f);
+                items.push(f);
             }
         }
-        vertex_offsets.push(vertex_items.len() as u32);
-        Self {
-            vertex_count,
-            triangles: [&self.triangles[..], extra].concat(),
-            edges,
-            edge_faces: Rows { offsets, items },
-            face_edges,
-            vertex_faces: Rows {
-                offsets: vertex_offsets,
-                items: vertex_items,
-            },
-        }
+        offsets.push(items.len() as u32);
+        Rows { offsets, items }
     }
 
     pub fn vertex_count(&self) -> usize {

@@ -28,8 +28,8 @@ use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::linalg::cholesky::{
     CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
 };
-use faer::sparse::{SparseColMat, Triplet};
-use glam::{Vec2, Vec3};
+use faer::sparse::{SparseColMat, SymbolicSparseColMat};
+use glam::{DVec3, Vec2, Vec3};
 use rayon::prelude::*;
 
 use super::work::Work;
@@ -830,84 +830,21 @@ fn fair(
 ) -> Result<(), String> {
     const ROUNDS: usize = 3;
     let n = patch.added.len();
-    // Rows of the Laplacian are needed at the new vertices (numbered 0..n, as unknowns)
-    // and at the border (n.. in ring order).
-    let unknown = |v: u32| v.checked_sub(patch.base).map(|i| i as usize);
-    let border: HashMap<u32, usize> = ring.iter().enumerate().map(|(i, &v)| (v, n + i)).collect();
-    let row_of = |v: u32| unknown(v).or_else(|| border.get(&v).copied());
-    let vertex_of = |i: usize| {
-        if i < n {
-            patch.base + i as u32
-        } else {
-            ring[i - n]
-        }
-    };
-    // Triangles around every patch and border vertex: the patch's, and the mesh's at the border.
-    let mut around: Vec<Vec<[u32; 3]>> = vec![Vec::new(); n + ring.len()];
-    for t in &patch.triangles {
-        for &v in t {
-            around[row_of(v).expect("a patch vertex is new or on the border")].push(*t);
-        }
-    }
-    for (i, &v) in ring.iter().enumerate() {
-        let mesh_faces = context
-            .topology
-            .vertex_faces(v as usize)
-            .iter()
-            .map(|&f| mesh_triangles[f as usize]);
-        around[n + i].extend(mesh_faces);
-    }
+    let stencil = Stencil::new(mesh_triangles, context, ring, patch);
     let mut symbolic: Option<SymbolicCholesky<usize>> = None;
     for _ in 0..ROUNDS {
-        let rows: Vec<LaplacianRow> = around
+        let positions: Vec<DVec3> = stencil
+            .vertices
             .iter()
-            .enumerate()
-            .map(|(i, faces)| laplacian_row(|v| patch.position(v), vertex_of(i), faces))
+            .map(|&v| patch.position(v).as_dvec3())
             .collect();
-        let mut triplets = Vec::new();
-        let mut rhs = Mat::<f64>::zeros(n, 3);
-        let mut coefficients: Vec<(u32, f64)> = Vec::new();
-        for (row, laplacian) in rows[..n].iter().enumerate() {
-            coefficients.clear();
-            let mut add = |z: u32, c: f64| match coefficients.iter_mut().find(|(y, _)| *y == z) {
-                Some((_, total)) => *total += c,
-                None => coefficients.push((z, c)),
-            };
-            match fairing {
-                // (K D^-1 K x)_u = sum over w of K_uw * K(x)_w / D_w.
-                Fairing::Smooth => {
-                    for &(w, kuw) in &laplacian.weights {
-                        let next =
-                            &rows[row_of(w).expect("a neighbour of a new vertex is in the patch")];
-                        let scale = kuw / next.total;
-                        for &(z, kwz) in &next.weights {
-                            add(z, scale * kwz);
-                        }
-                    }
-                }
-                // -K(x)_u = 0: the patch meets the border, not the ring around it.
-                Fairing::Membrane => {
-                    for &(z, kuz) in &laplacian.weights {
-                        add(z, -kuz);
-                    }
-                }
-            }
-            for &(z, c) in &coefficients {
-                match unknown(z) {
-                    // The factorisation reads the lower triangle only.
-                    Some(col) if col <= row => triplets.push(Triplet::new(row, col, c)),
-                    Some(_) => {}
-                    None => {
-                        let q = patch.position(z).as_dvec3();
-                        for axis in 0..3 {
-                            rhs[(row, axis)] -= c * q[axis];
-                        }
-                    }
-                }
-            }
-        }
-        let matrix = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
-            .map_err(|e| format!("the fairing system could not be built ({e:?})"))?;
+        let rows: Vec<LaplacianRow> = stencil
+            .faces
+            .iter()
+            .zip(0..)
+            .map(|(faces, w)| laplacian_row(&positions, w, faces))
+            .collect();
+        let (matrix, rhs) = assemble(&rows, n, &positions, fairing)?;
         // Every round has the same pattern (the patch's triangles do not change, and every
         // coefficient is kept, even one that happens to vanish), so the ordering and symbolic
         // factorisation are done once.
@@ -931,6 +868,118 @@ fn fair(
     Ok(())
 }
 
+/// The vertices and triangles a fairing system reads, numbered for it: the patch's new
+/// vertices first (0..n, the unknowns), then the border in ring order, then the mesh
+/// vertices around the border.
+struct Stencil {
+    /// Mesh (or patch) vertex of each number.
+    vertices: Vec<u32>,
+    /// Triangles around each new and border vertex (the patch's, and the mesh's at the
+    /// border), in this numbering: a Laplacian row each.
+    faces: Vec<Vec<[u32; 3]>>,
+}
+
+impl Stencil {
+    fn new(mesh_triangles: &[[u32; 3]], context: &Context, ring: &[u32], patch: &Patch) -> Self {
+        let n = patch.added.len();
+        let mut vertices: Vec<u32> = (0..n as u32).map(|i| patch.base + i).collect();
+        vertices.extend(ring);
+        let mut numbers: HashMap<u32, u32> =
+            ring.iter().zip(n as u32..).map(|(&v, i)| (v, i)).collect();
+        let mut number = |v: u32| match v.checked_sub(patch.base) {
+            Some(i) => i,
+            None => *numbers.entry(v).or_insert_with(|| {
+                vertices.push(v);
+                vertices.len() as u32 - 1
+            }),
+        };
+        let mut faces: Vec<Vec<[u32; 3]>> = vec![Vec::new(); n + ring.len()];
+        for t in &patch.triangles {
+            let local = t.map(&mut number);
+            for v in local {
+                faces[v as usize].push(local);
+            }
+        }
+        for (i, &v) in ring.iter().enumerate() {
+            for &f in context.topology.vertex_faces(v as usize) {
+                let local = mesh_triangles[f as usize].map(&mut number);
+                faces[n + i].push(local);
+            }
+        }
+        Self { vertices, faces }
+    }
+}
+
+/// The fairing system over the `n` unknowns, from the Laplacian rows of the stencil:
+/// the upper triangle of its symmetric matrix, and the right-hand side the fixed vertices
+/// at `positions` give.
+fn assemble(
+    rows: &[LaplacianRow],
+    n: usize,
+    positions: &[DVec3],
+    fairing: Fairing,
+) -> Result<(SparseColMat<usize, f64>, Mat<f64>), String> {
+    const NONE: u32 = u32::MAX;
+    let mut rhs = Mat::<f64>::zeros(n, 3);
+    // One equation (a row) at a time, its coefficients summed in a dense accumulator:
+    // `slot[z]` is where vertex z's coefficient is, in `coefficients`.
+    let mut slot = vec![NONE; positions.len()];
+    let mut coefficients: Vec<(u32, f64)> = Vec::new();
+    let (mut column_starts, mut row_indices, mut values) = (vec![0], Vec::new(), Vec::new());
+    let mut upper: Vec<(u32, f64)> = Vec::new();
+    for (row, laplacian) in rows[..n].iter().enumerate() {
+        let mut add = |z: u32, c: f64| match slot[z as usize] {
+            NONE => {
+                slot[z as usize] = coefficients.len() as u32;
+                coefficients.push((z, c));
+            }
+            k => coefficients[k as usize].1 += c,
+        };
+        match fairing {
+            // (K D^-1 K x)_u = sum over w of K_uw * K(x)_w / D_w.
+            Fairing::Smooth => {
+                for &(w, kuw) in &laplacian.weights {
+                    // A neighbour of a new vertex is new or on the border: it has a row.
+                    let next = &rows[w as usize];
+                    let scale = kuw / next.total;
+                    for &(z, kwz) in &next.weights {
+                        add(z, scale * kwz);
+                    }
+                }
+            }
+            // -K(x)_u = 0: the patch meets the border, not the ring around it.
+            Fairing::Membrane => {
+                for &(z, kuz) in &laplacian.weights {
+                    add(z, -kuz);
+                }
+            }
+        }
+        upper.clear();
+        for &(z, c) in &coefficients {
+            slot[z as usize] = NONE;
+            if (z as usize) < n {
+                // Equation `row`'s coefficients at unknowns up to `row` are the lower
+                // triangle's row, so the upper triangle's column: all the factorisation reads.
+                if z as usize <= row {
+                    upper.push((z, c));
+                }
+            } else {
+                let q = positions[z as usize];
+                for axis in 0..3 {
+                    rhs[(row, axis)] -= c * q[axis];
+                }
+            }
+        }
+        coefficients.clear();
+        upper.sort_unstable_by_key(|&(z, _)| z);
+        row_indices.extend(upper.iter().map(|&(z, _)| z as usize));
+        values.extend(upper.iter().map(|&(_, c)| c));
+        column_starts.push(row_indices.len());
+    }
+    let pattern = SymbolicSparseColMat::new_checked(n, n, column_starts, None, row_indices);
+    Ok((SparseColMat::new(pattern, values), rhs))
+}
+
 /// The fill-reducing ordering (AMD) and symbolic Cholesky factorisation of a fairing
 /// system, always supernodal: faer's own choice for these patches is the simplicial one,
 /// which took twice as long to factorise a mouth opening's bi-Laplacian (3,100 unknowns,
@@ -942,14 +991,14 @@ fn order_supernodal(matrix: &SparseColMat<usize, f64>) -> Result<SymbolicCholesk
     };
     factorize_symbolic_cholesky(
         matrix.symbolic(),
-        Side::Lower,
+        Side::Upper,
         SymmetricOrdering::Amd,
         params,
     )
     .map_err(|e| format!("the fairing system could not be ordered ({e:?})"))
 }
 
-/// Solves `matrix x = rhs` by the Cholesky factorisation of `matrix` (its lower triangle)
+/// Solves `matrix x = rhs` by the Cholesky factorisation of `matrix` (its upper triangle)
 /// with the pattern `symbolic`.
 fn solve_positive_definite(
     symbolic: &SymbolicCholesky<usize>,
@@ -968,7 +1017,7 @@ fn solve_positive_definite(
         .factorize_numeric_llt(
             &mut factor,
             matrix.as_ref(),
-            Side::Lower,
+            Side::Upper,
             Default::default(),
             par,
             stack,
@@ -990,9 +1039,9 @@ struct LaplacianRow {
 /// Row `w` of the cotangent Laplacian, from the triangles around `w`. Cotangents of obtuse
 /// angles are negative and would let the system lose its diagonal dominance (and its
 /// definiteness); they are clamped to a small positive weight.
-fn laplacian_row(position: impl Fn(u32) -> Vec3, w: u32, faces: &[[u32; 3]]) -> LaplacianRow {
+fn laplacian_row(positions: &[DVec3], w: u32, faces: &[[u32; 3]]) -> LaplacianRow {
     const MIN_WEIGHT: f64 = 0.05;
-    let p = |v: u32| position(v).as_dvec3();
+    let p = |v: u32| positions[v as usize];
     let mut weights: Vec<(u32, f64)> = Vec::new();
     let mut add = |z: u32, c: f64| match weights.iter_mut().find(|(y, _)| *y == z) {
         Some((_, total)) => *total += c,
