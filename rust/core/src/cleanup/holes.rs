@@ -209,7 +209,7 @@ impl Patch<'_> {
     }
 
     // Scales and UVs of new vertices are looked up in vectors, not in maps: the refinement
-    // reads them for every triangle in every round, and hashing was most of its time.
+    // reads them for every triangle in every round.
     fn scale(&self, v: u32) -> f32 {
         match v.checked_sub(self.base) {
             Some(i) => self.added_scale[i as usize],
@@ -844,7 +844,7 @@ fn fair(
             .zip(0..)
             .map(|(faces, w)| laplacian_row(&positions, w, faces))
             .collect();
-        let (matrix, rhs) = assemble(&rows, n, &positions, fairing)?;
+        let (matrix, rhs) = assemble(&rows, n, &positions, fairing);
         // Every round has the same pattern (the patch's triangles do not change, and every
         // coefficient is kept, even one that happens to vanish), so the ordering and symbolic
         // factorisation are done once.
@@ -918,7 +918,7 @@ fn assemble(
     n: usize,
     positions: &[DVec3],
     fairing: Fairing,
-) -> Result<(SparseColMat<usize, f64>, Mat<f64>), String> {
+) -> (SparseColMat<usize, f64>, Mat<f64>) {
     const NONE: u32 = u32::MAX;
     let mut rhs = Mat::<f64>::zeros(n, 3);
     // One equation (a row) at a time, its coefficients summed in a dense accumulator:
@@ -976,8 +976,9 @@ fn assemble(
         values.extend(upper.iter().map(|&(_, c)| c));
         column_starts.push(row_indices.len());
     }
+    // Sorted and without repeats by construction, which the checked constructor asserts.
     let pattern = SymbolicSparseColMat::new_checked(n, n, column_starts, None, row_indices);
-    Ok((SparseColMat::new(pattern, values), rhs))
+    (SparseColMat::new(pattern, values), rhs)
 }
 
 /// The fill-reducing ordering (AMD) and symbolic Cholesky factorisation of a fairing
