@@ -1,7 +1,7 @@
 //! Times `cleanup::clean` and each of its steps on one mesh file (profiling aid).
-//! Usage: cargo run --release -p fidmark-core --example profile_clean -- SCAN [RUNS]
-//! [HOLE_RUNS]: with HOLE_RUNS, hole filling alone is timed that many more times, on copies
-//! of the mesh it gets (its share of the time is the largest and the noisiest).
+//! Usage: cargo run --release -p fidmark-core --example profile_clean -- SCAN [RUNS] [HOLE_RUNS]
+//! With HOLE_RUNS, hole filling alone is also timed that many times, on copies of the mesh
+//! it gets (its share of the time is the largest and the noisiest).
 use std::time::Instant;
 
 use fidmark_core::cleanup::{
