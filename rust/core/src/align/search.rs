@@ -516,7 +516,10 @@ const POLISH_ITERATIONS: usize = 30;
 ///
 /// The trials run on the whole sample: ranked on the finalists' 768 points they took the
 /// polish from 300 to 175 ms on a 100k-point scan, but picked the wrong hop often enough that
-/// 16 of the 200 clean ICT scenario poses ended silently wrong.
+/// 16 of the 200 clean ICT scenario poses ended silently wrong. Paired by walks to a local
+/// minimum without the certificate (no tree queries; see `AlignTarget`), they took the
+/// polish down by a third, and ranked the hops wrongly too: one clean actor's poses ended
+/// 8 degrees off at full confidence, and 2 of the 30%-cut ones silently wrong.
 const HOP_TRIAL_ITERATIONS: usize = 12;
 const HOPS_CONTINUED: usize = 6;
 /// A better hop closer than this to the best pose is the same minimum, further converged.
