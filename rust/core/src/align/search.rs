@@ -519,7 +519,10 @@ const POLISH_ITERATIONS: usize = 30;
 /// 16 of the 200 clean ICT scenario poses ended silently wrong. Paired by walks to a local
 /// minimum without the certificate (no tree queries; see `AlignTarget`), they took the
 /// polish down by a third, and ranked the hops wrongly too: one clean actor's poses ended
-/// 8 degrees off at full confidence, and 2 of the 30%-cut ones silently wrong.
+/// 8 degrees off at full confidence, and 2 of the 30%-cut ones silently wrong. Six
+/// point-to-plane Gauss-Newton steps instead of the twelve Horn solves halved the polish
+/// (548 -> 287 ms side by side on a busy machine), but landed 199 clean poses (1 silently
+/// wrong) and 190 cut ones (2 silently wrong).
 const HOP_TRIAL_ITERATIONS: usize = 12;
 const HOPS_CONTINUED: usize = 6;
 /// A better hop closer than this to the best pose is the same minimum, further converged.
