@@ -15,11 +15,15 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
     let mut args = std::env::args().skip(1);
-    let path = args.next().expect("usage: profile_clean SCAN [RUNS]");
+    let path = args.next().expect("usage: profile_clean SCAN [RUNS] [HOLE_RUNS]");
     let runs: usize = args
         .next()
         .map(|r| r.parse().expect("RUNS is a number"))
         .unwrap_or(5);
+    let hole_runs: usize = args
+        .next()
+        .map(|r| r.parse().expect("HOLE_RUNS is a number"))
+        .unwrap_or(0);
     let mesh = fidmark_core::io::read_mesh(&path).expect("readable mesh");
     let options = CleanupOptions::default();
     let mut times = Vec::new();
@@ -77,14 +81,10 @@ fn main() {
     step("components 3", &mut work, Some(keep));
     let _ = work.topology();
     step("(topology for holes)", &mut work, None);
-    let before_holes = work.clone();
+    let before_holes = (hole_runs > 0).then(|| work.clone());
     let report = holes::fill_all(&mut work, &options);
     step("holes", &mut work, None);
-    let hole_runs: usize = args
-        .next()
-        .map(|r| r.parse().expect("HOLE_RUNS is a number"))
-        .unwrap_or(0);
-    if hole_runs > 0 {
+    if let Some(before_holes) = before_holes {
         let mut times: Vec<f64> = (0..hole_runs)
             .map(|_| {
                 let mut copy = before_holes.clone();

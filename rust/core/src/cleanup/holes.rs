@@ -184,11 +184,10 @@ struct Patch<'a> {
     base: u32,
     added: Vec<Vec3>,
     triangles: Vec<[u32; 3]>,
-    /// Edge-length scale at every mesh vertex (from the context) and at every new one.
-    mesh_scale: &'a [f32],
+    /// The mesh's edge-length scales and border UVs.
+    context: &'a Context,
+    /// Edge-length scale and UV at every new vertex.
     added_scale: Vec<f32>,
-    /// UV at every border vertex and at every new one.
-    border_uv: HashMap<u32, Vec2>,
     added_uv: Vec<Vec2>,
 }
 
@@ -213,14 +212,19 @@ impl Patch<'_> {
     fn scale(&self, v: u32) -> f32 {
         match v.checked_sub(self.base) {
             Some(i) => self.added_scale[i as usize],
-            None => self.mesh_scale[v as usize],
+            None => self.context.scale[v as usize],
         }
     }
 
     fn uv(&self, v: u32) -> Vec2 {
         match v.checked_sub(self.base) {
             Some(i) => self.added_uv[i as usize],
-            None => self.border_uv[&v],
+            None => self
+                .context
+                .border_uv
+                .get(&v)
+                .copied()
+                .unwrap_or(Vec2::ZERO),
         }
     }
 
@@ -306,12 +310,8 @@ fn fill(
         base: work.positions.len() as u32,
         added: Vec::new(),
         triangles,
-        mesh_scale: &context.scale,
+        context,
         added_scale: Vec::new(),
-        border_uv: ring
-            .iter()
-            .map(|&v| (v, context.border_uv.get(&v).copied().unwrap_or(Vec2::ZERO)))
-            .collect(),
         added_uv: Vec::new(),
     };
     if options.fair_holes {
