@@ -58,6 +58,9 @@ def test_options_are_keywords_and_checked():
     assert kept["report"]["holes"]["filled"] == 0
     with pytest.raises(ValueError, match="spike_max_angle_degrees"):
         fidmark.clean(mesh, spike_max_angle_degrees=400.0)
+    with pytest.raises(ValueError, match="spike_min_height"):
+        fidmark.clean(mesh, spike_min_height=-1.0)
+    assert fidmark.clean(mesh, spike_min_height=0.0)["report"]["output_components"] == 1
     with pytest.raises(ValueError, match="no_such_option"):
         fidmark.clean(mesh, no_such_option=1)
 

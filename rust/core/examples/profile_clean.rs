@@ -15,7 +15,9 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
     let mut args = std::env::args().skip(1);
-    let path = args.next().expect("usage: profile_clean SCAN [RUNS] [HOLE_RUNS]");
+    let path = args
+        .next()
+        .expect("usage: profile_clean SCAN [RUNS] [HOLE_RUNS]");
     let runs: usize = args
         .next()
         .map(|r| r.parse().expect("RUNS is a number"))

@@ -45,6 +45,7 @@ pub use work::Work;
 /// Thresholds of every step. Defaults are the paper's where it gives one (3 rings and
 /// 30 degrees for spikes, a strip search range of about the square root of the loop length);
 /// the others are ours, chosen so that a clean face loses nothing, and documented per field.
+/// One test is ours only, and off by default: the spike's height (`spike_min_height`).
 #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CleanupOptions {
@@ -72,6 +73,13 @@ pub struct CleanupOptions {
     /// Largest angle, in degrees, between a border triangle's normal and the normal
     /// extrapolated from the ring inside it.
     pub spike_max_angle_degrees: f32,
+    /// A spike triangle also stands out of the surface: its corners spread along the inner
+    /// ring's normal by more than this many of that ring's mean edge lengths. 0 (the
+    /// default) is the seed's angle test alone, which on a noisy border takes tilted
+    /// triangles of true surface for spikes; 1 keeps them, and cuts far fewer holes into the
+    /// border, but is not the default yet: the accuracy benchmark's estimates are worse with
+    /// it (see [`spikes`]).
+    pub spike_min_height: f32,
     /// Fill holes (every boundary loop but the one with the longest border).
     pub fill_holes: bool,
     /// Holes with more border vertices than this are left open and reported: an opening
@@ -95,6 +103,7 @@ impl Default for CleanupOptions {
             strips_on_all_loops: false,
             spike_rings: 3,
             spike_max_angle_degrees: 30.0,
+            spike_min_height: 0.0,
             fill_holes: true,
             max_hole_vertices: 800,
             fair_holes: true,
@@ -155,6 +164,13 @@ impl CleanupOptions {
                 "spike_max_angle_degrees",
                 self.spike_max_angle_degrees as f64,
                 "in [0, 180]",
+            );
+        }
+        if !finite_in(self.spike_min_height, 0.0, 1e3) {
+            return bad(
+                "spike_min_height",
+                self.spike_min_height as f64,
+                "in [0, 1000]",
             );
         }
         if self.max_hole_vertices < 3 || self.max_hole_vertices > 5000 {

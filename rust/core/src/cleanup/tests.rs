@@ -770,6 +770,56 @@ fn spikes_near_the_border_are_removed() {
     outcome.assert_meets_the_bars();
 }
 
+/// A border roughened by noise of a third of an edge length either way: the angle test alone
+/// (the default) takes some of its tilted triangles for spikes, the spike's height keeps them
+/// all.
+#[test]
+fn border_noise_is_not_taken_for_spikes() {
+    let mut scan = grid(40);
+    let depth = scan.depth();
+    let mut rng = Lcg(11);
+    for (p, &d) in scan.positions.iter_mut().zip(&depth) {
+        if d <= 3 {
+            p.z += 0.7 * (rng.below(1001) as f32 / 1000.0 - 0.5);
+        }
+    }
+    let angle_alone = CleanupOptions {
+        fill_holes: false,
+        ..CleanupOptions::default()
+    };
+    let with_height = CleanupOptions {
+        spike_min_height: 1.0,
+        ..angle_alone.clone()
+    };
+    let spikes = |cleaned: &Cleaned| {
+        cleaned
+            .report
+            .steps
+            .iter()
+            .find(|s| s.step == "spike triangles near the border")
+            .map_or(0, |s| s.triangles_removed)
+    };
+    assert!(
+        spikes(&run(&scan, &angle_alone).cleaned) > 0,
+        "the noise tilts triangles"
+    );
+    let outcome = run(&scan, &with_height);
+    assert_eq!(spikes(&outcome.cleaned), 0);
+    assert_eq!(outcome.true_lost, 0);
+}
+
+/// Spikes thrown out near the border are found by the height test too.
+#[test]
+fn spikes_near_the_border_are_removed_by_the_height_test() {
+    let Some(mut scan) = ict_head() else { return };
+    inject_spikes(&mut scan, 10, &mut Lcg(7));
+    let options = CleanupOptions {
+        spike_min_height: 1.0,
+        ..CleanupOptions::default()
+    };
+    run(&scan, &options).assert_meets_the_bars();
+}
+
 #[test]
 fn holes_are_filled_leaving_only_the_outer_border() {
     let mut scan = grid(40);
