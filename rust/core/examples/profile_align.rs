@@ -9,6 +9,8 @@
 //!   0..=9408, cm), turned and shifted by a fixed pose.
 //! - `dense`: 100k points sampled uniformly on that face region's triangles, posed the same
 //!   way: the size the 300 ms target is for.
+//! - a path ending in `.obj` or `.ply`: that mesh's vertices, as they are (a cleaned scan, for
+//!   instance).
 //!
 //! Each scenario prints the median of every phase over RUNS runs, the end-to-end median
 //! (target built from the template mesh, then aligned), and the pose found, so that two builds
@@ -46,6 +48,15 @@ fn main() {
         match read_mesh(root.join(".cache/data/menpo3d/james.obj")) {
             Ok(mesh) => scenarios.push(("james", mesh.positions().to_vec())),
             Err(e) => eprintln!("james skipped: {e}"),
+        }
+    }
+    for path in wanted
+        .iter()
+        .filter(|w| w.ends_with(".obj") || w.ends_with(".ply"))
+    {
+        match read_mesh(path) {
+            Ok(mesh) => scenarios.push((path.as_str(), mesh.positions().to_vec())),
+            Err(e) => eprintln!("{path} skipped: {e}"),
         }
     }
     if wants("ict") || wants("dense") {

@@ -28,8 +28,10 @@
 //! because the estimates downstream do worse on what it keeps (bench/accuracy, full run:
 //! synthetic headline 3.27 -> 3.36%, james 3.92 -> 5.21%): on one synthetic scan the midline
 //! profile names the lower lip at the chin (its mouth corners 25-34% off), and james's
-//! alignment settles in a minimum 8 degrees from another that fits slightly better
-//! (relative RMS 0.0373 against 0.0368), which a one-triangle change of the cleanup reaches.
+//! alignment settles 5 degrees from its pose on the default cleanup, its fiducials with it.
+//! James's pose is not steady under such changes: with the medoid voted by area (below) the
+//! cleanup differs by one triangle, the pose is 8 degrees from this one, 3 from the default's,
+//! and james is at 3.86%; the relative RMS is 0.037 in all three.
 
 use std::collections::VecDeque;
 
