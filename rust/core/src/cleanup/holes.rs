@@ -7,7 +7,10 @@
 //!    more than 128 vertices coarse to fine, since the programme is cubic in its length;
 //! 2. refine: split a patch triangle at its centroid while its corners are farther apart
 //!    than the edge length around them, and relax edges by Delaunay flips, so that the patch
-//!    ends up with the surrounding edge length;
+//!    ends up with the surrounding edge length. A hole too small for that to add a vertex
+//!    whose triangulation bends by more than [`FOLD_DEGREES`] (a border left jagged by the
+//!    spike step: 2 of james's 18 holes) gets a vertex inside each triangle instead, for the
+//!    fairing to bend, and keeps whichever patch is flatter;
 //! 3. fair: the patch vertices solve the discrete bi-Laplace equation (cotangent weights),
 //!    with the border and the ring of mesh vertices around it fixed, which gives a patch that
 //!    meets the surface with continuous tangent planes. Where the surface around the hole
@@ -316,27 +319,49 @@ fn fill(
     };
     if options.fair_holes {
         refine(context, &mut patch);
-        if !patch.added.is_empty() {
-            let flat = patch.added.clone();
-            fair(&work.triangles, context, &ring, &mut patch, Fairing::Smooth)?;
-            let smooth = patch.max_normal_angle();
-            if smooth > FOLD_DEGREES {
-                // Folded: fair the flat patch again as a membrane, and keep the flatter one.
-                let faired = std::mem::replace(&mut patch.added, flat);
-                fair(
-                    &work.triangles,
-                    context,
-                    &ring,
-                    &mut patch,
-                    Fairing::Membrane,
-                )?;
-                if patch.max_normal_angle() >= smooth {
-                    patch.added = faired;
-                }
+        let unsplit = patch.max_normal_angle();
+        if patch.added.is_empty() && unsplit > FOLD_DEGREES {
+            // A hole too small for the refinement to add a vertex is only its border
+            // triangulated, and a border that is not flat folds that: a vertex inside each
+            // triangle gives the fairing room to bend the patch gently. The flatter of the
+            // two patches is kept. Folded patches on 12 of bench/accuracy's synthetic scans:
+            // 217 -> 100 (the rest are eye and mouth linings); james: 2 -> 0.
+            let triangles = patch.triangles.clone();
+            split_every_triangle(context, &mut patch);
+            fair_flattest(work, context, &ring, &mut patch)?;
+            if patch.max_normal_angle() >= unsplit {
+                patch.triangles = triangles;
+                patch.added.clear();
+                patch.added_scale.clear();
+                patch.added_uv.clear();
             }
+        } else if !patch.added.is_empty() {
+            fair_flattest(work, context, &ring, &mut patch)?;
         }
     }
     Ok(patch.finish(surrounding_normal_angle(work, context, &ring)))
+}
+
+/// Fairs the patch's new vertices smoothly, or, where that folds, as a membrane if that
+/// comes out flatter.
+fn fair_flattest(
+    work: &Work,
+    context: &Context,
+    ring: &[u32],
+    patch: &mut Patch,
+) -> Result<(), String> {
+    let flat = patch.added.clone();
+    fair(&work.triangles, context, ring, patch, Fairing::Smooth)?;
+    let smooth = patch.max_normal_angle();
+    if smooth > FOLD_DEGREES {
+        // Folded: fair the flat patch again as a membrane, and keep the flatter one.
+        let faired = std::mem::replace(&mut patch.added, flat);
+        fair(&work.triangles, context, ring, patch, Fairing::Membrane)?;
+        if patch.max_normal_angle() >= smooth {
+            patch.added = faired;
+        }
+    }
+    Ok(())
 }
 
 /// The largest angle between the normals of two neighbouring mesh triangles at the loop
@@ -648,6 +673,21 @@ fn refine(context: &Context, patch: &mut Patch) {
         }
         relax(context, patch);
     }
+    relax(context, patch);
+}
+
+/// Splits every patch triangle at its centroid, then relaxes the edges.
+fn split_every_triangle(context: &Context, patch: &mut Patch) {
+    let current = std::mem::take(&mut patch.triangles);
+    let mut next = Vec::with_capacity(current.len() * 3);
+    for t in current {
+        let centre = t.iter().map(|&v| patch.position(v)).sum::<Vec3>() / 3.0;
+        let scale = t.iter().map(|&v| patch.scale(v)).sum::<f32>() / 3.0;
+        let uv = t.iter().map(|&v| patch.uv(v)).sum::<Vec2>() / 3.0;
+        let m = patch.add_vertex(centre, scale, uv);
+        next.extend([[t[0], t[1], m], [t[1], t[2], m], [t[2], t[0], m]]);
+    }
+    patch.triangles = next;
     relax(context, patch);
 }
 
@@ -1068,7 +1108,7 @@ fn laplacian_row(positions: &[DVec3], w: u32, faces: &[[u32; 3]]) -> LaplacianRo
 }
 
 /// Largest angle between the normals of two patch triangles that share an edge.
-fn max_normal_angle(position: impl Fn(u32) -> Vec3, triangles: &[[u32; 3]]) -> f32 {
+pub(super) fn max_normal_angle(position: impl Fn(u32) -> Vec3, triangles: &[[u32; 3]]) -> f32 {
     let normal = |t: &[u32; 3]| {
         let [a, b, c] = t.map(&position);
         (b - a).cross(c - a).normalize_or_zero()

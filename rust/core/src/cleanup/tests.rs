@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use glam::{Vec2, Vec3};
 
+use super::holes::max_normal_angle;
 use super::*;
 use crate::io::read_mesh;
 use crate::mesh::Polygons;
@@ -930,6 +931,55 @@ fn a_long_hole_in_a_rippled_grid_is_refilled_smoothly() {
         .map(|v| cleaned.mesh.positions()[v].z.abs())
         .fold(0.0, f32::max);
     assert!(worst <= 0.15, "patch leaves the ripple by {worst}");
+}
+
+#[test]
+fn a_small_skew_hole_gets_vertices_to_bend_and_comes_out_flatter() {
+    // One grid cell taken out of a saddle: a hole of four border vertices, one of them out
+    // of the others' plane, too small for the refinement to add a vertex. Its two triangles
+    // alone bend by over 30 degrees (as james's folded patches did); with a vertex in each,
+    // faired, the patch bends less.
+    const K: f32 = 0.6;
+    let n = 13;
+    let mut scan = grid(n);
+    let centre = 6.0;
+    let saddle = |p: Vec3| {
+        let (dx, dy) = (p.x - centre, p.y - centre);
+        K * dx * dy * (-(dx * dx + dy * dy) / 8.0).exp()
+    };
+    for p in &mut scan.positions {
+        p.z = saddle(*p);
+    }
+    let cell = (6 * (n - 1) + 6) as usize;
+    let cut = [scan.triangles[2 * cell], scan.triangles[2 * cell + 1]];
+    let cut_angle = max_normal_angle(|v| scan.positions[v as usize], &cut);
+    assert!(cut_angle > 30.0, "the cell bends by {cut_angle} degrees");
+    let keep: Vec<usize> = (0..scan.triangles.len())
+        .filter(|&t| t / 2 != cell)
+        .collect();
+    scan.triangles = keep.iter().map(|&t| scan.triangles[t]).collect();
+    scan.uvs = keep.iter().map(|&t| scan.uvs[t]).collect();
+    scan.injected = vec![false; keep.len()];
+    // The saddle bends as sharply as a spike would: the spike step is left out.
+    let options = CleanupOptions {
+        spike_rings: 0,
+        ..CleanupOptions::default()
+    };
+    let cleaned = run(&scan, &options).cleaned;
+    let holes = &cleaned.report.holes;
+    assert_eq!(holes.filled, 1, "{holes:?}");
+    assert_manifold_single(&cleaned);
+    assert!(holes.vertices_added > 0, "{holes:?}");
+    assert_eq!(holes.folded, 0, "{holes:?}");
+    assert!(
+        holes.max_patch_normal_angle_degrees < 0.8 * cut_angle,
+        "{holes:?}, the cell cut out bent by {cut_angle} degrees"
+    );
+    // The new vertices stay near the saddle the cell was cut from.
+    for v in (0..cleaned.mesh.vertex_count()).filter(|&v| cleaned.vertex_origin[v] == NEW) {
+        let p = cleaned.mesh.positions()[v];
+        assert!((p.z - saddle(p)).abs() < 0.1, "{p} off the saddle");
+    }
 }
 
 #[test]
