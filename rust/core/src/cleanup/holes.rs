@@ -324,12 +324,14 @@ fn fill(
             // A hole too small for the refinement to add a vertex is only its border
             // triangulated, and a border that is not flat folds that: a vertex inside each
             // triangle gives the fairing room to bend the patch gently. The flatter of the
-            // two patches is kept. Folded patches on 12 of bench/accuracy's synthetic scans:
-            // 217 -> 100 (the rest are eye and mouth linings); james: 2 -> 0.
+            // two patches is kept (the unsplit one too when the split one cannot be faired).
+            // Folded patches on 12 of bench/accuracy's synthetic scans: 217 -> 100; those left
+            // are eye and mouth linings and holes with a spike vertex on their border that the
+            // spike step left (one 7 mm off the surface). James: 2 -> 0.
             let triangles = patch.triangles.clone();
             split_every_triangle(context, &mut patch);
-            fair_flattest(work, context, &ring, &mut patch)?;
-            if patch.max_normal_angle() >= unsplit {
+            let faired = fair_flattest(work, context, &ring, &mut patch);
+            if faired.is_err() || patch.max_normal_angle() >= unsplit {
                 patch.triangles = triangles;
                 patch.added.clear();
                 patch.added_scale.clear();
