@@ -325,9 +325,10 @@ fn fill(
             // triangulated, and a border that is not flat folds that: a vertex inside each
             // triangle gives the fairing room to bend the patch gently. The flatter of the
             // two patches is kept (the unsplit one too when the split one cannot be faired).
-            // Folded patches on 12 of bench/accuracy's synthetic scans: 217 -> 100; those left
-            // are eye and mouth linings and holes with a spike vertex on their border that the
-            // spike step left (one 7 mm off the surface). James: 2 -> 0.
+            // Folded patches on 12 of bench/accuracy's synthetic scans: 217 -> 100. Of those
+            // left, 45 are in the nostrils, at the eyes and at the mouth, where the surface
+            // rolls in; 49 away from the face (ears, neck, the hair's edge), some of them on
+            // a spike vertex the spike step kept (one 7 mm off the surface). James: 2 -> 0.
             let triangles = patch.triangles.clone();
             split_every_triangle(context, &mut patch);
             let faired = fair_flattest(work, context, &ring, &mut patch);
