@@ -40,7 +40,7 @@ use glam::{DQuat, Vec3};
 use crate::align::Similarity;
 use crate::curvature::Curvature;
 use crate::surface::Surface;
-use crate::template::Template;
+use crate::template::{SurfacePoint, Template};
 
 use self::profile::LowerMidline;
 use self::soft::Weighted;
@@ -335,35 +335,101 @@ pub fn find(scan: &AlignedScan, template: &Template, guess: &Similarity) -> Vec<
         .as_ref()
         .filter(|tip| tip.vertex.is_some())
         .map(|tip| LowerMidline::read(scan, &frame, template, tip.position));
-    template
+    let search = |fiducial: &SurfacePoint, rule: Rule, radius: f32, centre: Vec3| {
+        let placed = lower_midline
+            .as_ref()
+            .and_then(|midline| midline.place(&fiducial.name, centre, template, &frame));
+        let mut centre = placed.unwrap_or(centre);
+        if is_mouth_corner(&fiducial.name) {
+            centre = held_near_surface(scan, &frame, centre);
+        }
+        let search = Search {
+            scan,
+            frame: &frame,
+            centre,
+            radius: frame.radius(radius),
+        };
+        let found = search.run(&fiducial.name, rule, &concavity);
+        Found {
+            placed_by_profile: placed.is_some(),
+            ..found
+        }
+    };
+    let rules: Vec<(&SurfacePoint, Rule, f32)> = template
         .fiducials
         .iter()
-        .filter_map(|fiducial| {
-            let (rule, radius) = rule_of(&fiducial.name)?;
-            if rule == Rule::NoseTip {
-                return nose_tip.clone();
-            }
-            let centre = frame.centre(fiducial.position);
-            let placed = lower_midline
-                .as_ref()
-                .and_then(|midline| midline.place(&fiducial.name, centre, template, &frame));
-            let mut centre = placed.unwrap_or(centre);
-            if is_mouth_corner(&fiducial.name) {
-                centre = held_near_surface(scan, &frame, centre);
-            }
-            let search = Search {
-                scan,
-                frame: &frame,
-                centre,
-                radius: frame.radius(radius),
-            };
-            let found = search.run(&fiducial.name, rule, &concavity);
-            Some(Found {
-                placed_by_profile: placed.is_some(),
-                ..found
-            })
+        .filter_map(|f| rule_of(&f.name).map(|(rule, radius)| (f, rule, radius)))
+        .collect();
+    let mut found: Vec<Option<Found>> = rules
+        .iter()
+        .map(|&(fiducial, rule, radius)| match rule {
+            Rule::NoseTip => nose_tip.clone(),
+            _ if placed_between(&fiducial.name).is_some() => None,
+            _ => Some(search(
+                fiducial,
+                rule,
+                radius,
+                frame.centre(fiducial.position),
+            )),
         })
-        .collect()
+        .collect();
+    // A sphere placed between two other fiducials is searched once they are found.
+    for (i, &(fiducial, rule, radius)) in rules.iter().enumerate() {
+        if let Some((above, below)) = placed_between(&fiducial.name) {
+            let named = |name: &str| found.iter().flatten().find(|f| f.name == name);
+            let centre = between(&frame, template, fiducial, named(above), named(below));
+            found[i] = Some(search(fiducial, rule, radius, centre));
+        }
+    }
+    found.into_iter().flatten().collect()
+}
+
+/// The two fiducials, above and below, between which a fiducial's sphere is placed rather
+/// than by the pose alone.
+///
+/// The upper lip (labrale superius) lies between the subnasale and the stomion: a smile or
+/// an open jaw moves the stomion, and a face's lip is taller or shorter than the template's.
+/// Placed at the template's share of the way from the one found to the other, in height
+/// (rather than where the pose fitted to all the fiducials puts it), bench/accuracy's full
+/// run went 3.28 -> 3.26% (points 17-67 4.56 -> 4.54%, the upper lip's 50-51 0.1 mm
+/// closer), james 3.91 -> 3.87% (points 50 / 51 / 52 6.36 / 5.69 / 4.26 -> 5.85 / 4.51 /
+/// 3.67 mm: below his nose the lip slopes back, and the most anterior point of a sphere
+/// set too high was its top); 30 scans of other identities (`--seed 1`) did not move
+/// (3.55%, points 17-67 4.29%).
+fn placed_between(name: &str) -> Option<(&'static str, &'static str)> {
+    (name == "ls").then_some(("sn", "sto"))
+}
+
+/// The sphere centre of `fiducial` between the found `above` and `below`: where the pose
+/// puts the template's point, moved in height to the template's share of the way between
+/// them. Where the pose puts it when either was not found.
+fn between(
+    frame: &Frame,
+    template: &Template,
+    fiducial: &SurfacePoint,
+    above: Option<&Found>,
+    below: Option<&Found>,
+) -> Vec3 {
+    let posed = frame.centre(fiducial.position);
+    let found = |f: &&Found| f.vertex.is_some();
+    let (Some(above), Some(below)) = (above.filter(found), below.filter(found)) else {
+        return posed;
+    };
+    let (Some(top), Some(bottom)) = (
+        template.fiducial(&above.name),
+        template.fiducial(&below.name),
+    ) else {
+        return posed;
+    };
+    let height = |p: Vec3| p.dot(UP);
+    let span = height(bottom.position) - height(top.position);
+    if span.abs() <= f32::EPSILON {
+        return posed;
+    }
+    let share = ((height(fiducial.position) - height(top.position)) / span).clamp(0.0, 1.0);
+    let target = above.position.lerp(below.position, share);
+    let up = frame.direction(UP);
+    posed + up * (target - posed).dot(up)
 }
 
 fn is_mouth_corner(name: &str) -> bool {
@@ -765,6 +831,50 @@ mod tests {
         assert!((moved - 2.5).abs() < 1e-3, "{moved}");
         assert_eq!(weighted_quantile(&[], 0.5), None);
         assert_eq!(weighted_quantile(&[(1.0, 0.0)], 0.5), None);
+    }
+
+    #[test]
+    fn the_upper_lip_sphere_follows_the_subnasale_and_the_stomion_in_height() {
+        let template = Template::builtin();
+        let frame = Frame {
+            guess: Similarity::IDENTITY,
+            midline_point: Vec3::ZERO,
+            midline_normal: LEFT,
+        };
+        let point = |name: &str| template.fiducial(name).unwrap();
+        let found_at = |name: &str, position: Vec3| Found {
+            name: name.to_owned(),
+            vertex: Some(0),
+            position,
+            confidence: 1.0,
+            placed_by_profile: false,
+        };
+        let (sn, sto, ls) = (point("sn"), point("sto"), point("ls"));
+        let share = (ls.position.z - sn.position.z) / (sto.position.z - sn.position.z);
+        // A smile drops the stomion 6 mm: the sphere drops by the lip's share of that, and
+        // keeps the template's depth and side.
+        let drop = 0.006;
+        let above = found_at("sn", sn.position);
+        let below = found_at("sto", sto.position - UP * drop);
+        let centre = between(&frame, &template, ls, Some(&above), Some(&below));
+        let expected = ls.position - UP * drop * share;
+        assert!(
+            centre.distance(expected) < 1e-6,
+            "{centre} against {expected}"
+        );
+        // Without both ends the pose alone places it.
+        let lost = Found {
+            vertex: None,
+            ..below.clone()
+        };
+        assert_eq!(
+            between(&frame, &template, ls, Some(&above), Some(&lost)),
+            ls.position
+        );
+        assert_eq!(
+            between(&frame, &template, ls, None, Some(&below)),
+            ls.position
+        );
     }
 
     #[test]

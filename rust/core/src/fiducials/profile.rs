@@ -24,8 +24,9 @@
 //! Each lower-face sphere is then moved to its feature ([`guide`]): the midline points' onto
 //! the profile, the mouth corners' by the stomion's move in height (the corners lie where
 //! the lips part), the menton's by the pogonion's, both less a slack ([`FOLLOWER_SLACK`]).
-//! The subnasale and the upper lip keep their spheres: they move with the skull, not the
-//! jaw.
+//! The subnasale keeps its sphere: it moves with the skull, not the jaw. The upper lip's is
+//! placed in height between the subnasale and the stomion found (`placed_between` in the
+//! parent module).
 
 use glam::Vec3;
 
