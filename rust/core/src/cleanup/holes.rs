@@ -235,6 +235,21 @@ impl Patch<'_> {
         max_normal_angle(|v| self.position(v), &self.triangles)
     }
 
+    /// Drops every new vertex (the triangles must no longer use them).
+    fn forget_added_vertices(&mut self) {
+        self.added.clear();
+        self.added_scale.clear();
+        self.added_uv.clear();
+    }
+
+    /// Splits triangle `t` at `centre` (its centroid, with edge-length scale `scale`): the
+    /// new vertex gets the mean of the corners' UVs. Returns the three triangles.
+    fn split_at_centroid(&mut self, t: [u32; 3], centre: Vec3, scale: f32) -> [[u32; 3]; 3] {
+        let uv = t.iter().map(|&v| self.uv(v)).sum::<Vec2>() / 3.0;
+        let m = self.add_vertex(centre, scale, uv);
+        [[t[0], t[1], m], [t[1], t[2], m], [t[2], t[0], m]]
+    }
+
     fn finish(self, surrounding_normal_angle_degrees: f32) -> Filled {
         Filled {
             max_normal_angle_degrees: self.max_normal_angle(),
@@ -319,8 +334,9 @@ fn fill(
     };
     if options.fair_holes {
         refine(context, &mut patch);
-        let unsplit = patch.max_normal_angle();
-        if patch.added.is_empty() && unsplit > FOLD_DEGREES {
+        if !patch.added.is_empty() {
+            fair_flattest(work, context, &ring, &mut patch)?;
+        } else if patch.max_normal_angle() > FOLD_DEGREES {
             // A hole too small for the refinement to add a vertex is only its border
             // triangulated, and a border that is not flat folds that: a vertex inside each
             // triangle gives the fairing room to bend the patch gently. The flatter of the
@@ -329,17 +345,14 @@ fn fill(
             // left, 45 are in the nostrils, at the eyes and at the mouth, where the surface
             // rolls in; 49 away from the face (ears, neck, the hair's edge), some of them on
             // a spike vertex the spike step kept (one 7 mm off the surface). James: 2 -> 0.
+            let unsplit = patch.max_normal_angle();
             let triangles = patch.triangles.clone();
             split_every_triangle(context, &mut patch);
             let faired = fair_flattest(work, context, &ring, &mut patch);
             if faired.is_err() || patch.max_normal_angle() >= unsplit {
                 patch.triangles = triangles;
-                patch.added.clear();
-                patch.added_scale.clear();
-                patch.added_uv.clear();
+                patch.forget_added_vertices();
             }
-        } else if !patch.added.is_empty() {
-            fair_flattest(work, context, &ring, &mut patch)?;
         }
     }
     Ok(patch.finish(surrounding_normal_angle(work, context, &ring)))
@@ -662,9 +675,7 @@ fn refine(context: &Context, patch: &mut Patch) {
                 d > scale && d > s
             });
             if splits {
-                let uv = t.iter().map(|&v| patch.uv(v)).sum::<Vec2>() / 3.0;
-                let m = patch.add_vertex(centre, scale, uv);
-                next.extend([[t[0], t[1], m], [t[1], t[2], m], [t[2], t[0], m]]);
+                next.extend(patch.split_at_centroid(t, centre, scale));
                 split_any = true;
             } else {
                 next.push(t);
@@ -684,11 +695,9 @@ fn split_every_triangle(context: &Context, patch: &mut Patch) {
     let current = std::mem::take(&mut patch.triangles);
     let mut next = Vec::with_capacity(current.len() * 3);
     for t in current {
-        let centre = t.iter().map(|&v| patch.position(v)).sum::<Vec3>() / 3.0;
+        let [a, b, c] = t.map(|v| patch.position(v));
         let scale = t.iter().map(|&v| patch.scale(v)).sum::<f32>() / 3.0;
-        let uv = t.iter().map(|&v| patch.uv(v)).sum::<Vec2>() / 3.0;
-        let m = patch.add_vertex(centre, scale, uv);
-        next.extend([[t[0], t[1], m], [t[1], t[2], m], [t[2], t[0], m]]);
+        next.extend(patch.split_at_centroid(t, (a + b + c) / 3.0, scale));
     }
     patch.triangles = next;
     relax(context, patch);

@@ -129,8 +129,6 @@ struct Test {
     cos_max: f32,
     /// The least height, in mean edge lengths of the ring inside (0: the angle alone).
     min_height: f32,
-    /// Whether the robust normals' medoid is voted by area (see [`robust_normal`]).
-    votes_by_area: bool,
 }
 
 impl Test {
@@ -138,8 +136,13 @@ impl Test {
         Self {
             cos_max: options.spike_max_angle_degrees.to_radians().cos(),
             min_height: options.spike_min_height,
-            votes_by_area: options.spike_min_height == 0.0,
         }
+    }
+
+    /// Whether the robust normals' medoid is voted by area (see [`robust_normal`]): with the
+    /// angle alone, as the seed has it.
+    fn votes_by_area(&self) -> bool {
+        self.min_height == 0.0
     }
 
     /// Whether triangle `t` stands out of the surface `prediction` says it continues. With the
@@ -192,7 +195,7 @@ struct Prediction {
     surface_normal: Vec3,
     /// The mean edge length of that ring's triangles (those the normal is the mean of): the
     /// scale a spike's height is measured in, local because a scan is finer on the face than
-    /// on the back of the head.
+    /// on the back of the head. 0 with the angle alone, which does not read it.
     spacing: f32,
 }
 
@@ -294,7 +297,7 @@ fn robust_normal(work: &Work, faces: &[usize], test: &Test) -> (Vec3, f32) {
     let agreement = |n: Vec3| {
         normals
             .iter()
-            .map(|&(m, a, _)| if test.votes_by_area { a } else { 1.0 } * n.dot(m).max(0.0))
+            .map(|&(m, a, _)| if test.votes_by_area() { a } else { 1.0 } * n.dot(m).max(0.0))
             .sum::<f32>()
     };
     // The medoid search is quadratic in the face count; past LINEAR_LIMIT faces (a vertex
@@ -316,6 +319,10 @@ fn robust_normal(work: &Work, faces: &[usize], test: &Test) -> (Vec3, f32) {
         .map(|&&(n, a, _)| n * a)
         .sum::<Vec3>()
         .normalize_or_zero();
+    // The spacing only scales the height test; the angle alone does not read it.
+    if test.min_height == 0.0 {
+        return (normal, 0.0);
+    }
     let edges: f32 = agreeing
         .iter()
         .map(|&&(_, _, g)| {
