@@ -219,8 +219,9 @@ pub struct Alignment {
     pub overlap: f64,
     /// Fraction of the template region that has scan points on it after alignment.
     pub coverage: f64,
-    /// Objective of the best clearly different rotation over that of the result: near 1 means
-    /// another pose fits as well (a symmetric or featureless shape), large means unambiguous.
+    /// Objective of the best clearly different rotation over that of the result, each divided
+    /// by its scale so that poses of different size compare: near 1 means another pose fits
+    /// as well (a symmetric or featureless shape), large means unambiguous.
     pub distinctness: f64,
     /// 0..1: how much the pose can be trusted. Below one half it is reported as a failure.
     pub confidence: f64,

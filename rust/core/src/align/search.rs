@@ -384,9 +384,20 @@ struct Finalists {
     runner_up: Option<IcpState>,
 }
 
-/// How much worse `other` fits than `best`.
+/// The TrICP objective made fair between poses of different scale, for comparing clearly
+/// different poses. The objective measures squared distances in the template's frame, so a
+/// pose that shrinks the scan to half its size also shrinks its squared misfits to a quarter
+/// for the same relative fit: a cleaned ICT actor's half-scale, turned-around pose came within
+/// 1.37 times the right pose's objective, and made a right pose look doubtful. Divided by the
+/// scale, it is the misfit of Horn's symmetric scale: the geometric mean of the misfit
+/// measured in the template's frame and in the scan's.
+fn scale_fair_objective(state: &IcpState) -> f64 {
+    state.objective / state.transform.scale
+}
+
+/// How much worse `other` fits than `best`, fairly across their scales.
 fn objective_ratio(other: &IcpState, best: &IcpState) -> f64 {
-    other.objective / best.objective.max(f64::MIN_POSITIVE)
+    scale_fair_objective(other) / scale_fair_objective(best).max(f64::MIN_POSITIVE)
 }
 
 impl Finalists {
@@ -403,7 +414,9 @@ impl Finalists {
             .par_iter()
             .map(|&start| converge(points, target, start, params))
             .collect();
-        let by_objective = |a: &&IcpState, b: &&IcpState| a.objective.total_cmp(&b.objective);
+        let by_objective = |a: &&IcpState, b: &&IcpState| {
+            scale_fair_objective(a).total_cmp(&scale_fair_objective(b))
+        };
         let winner = *finalists
             .iter()
             .min_by(by_objective)
@@ -484,7 +497,7 @@ pub(crate) fn find_pose(sample: &[Vec3], target: &AlignTarget, params: &AlignPar
     if let Some(runner_up) = finalists.runner_up.filter(|_| finalists.ambiguous()) {
         let other = finish(&runner_up);
         if degrees_apart(&other, &best) > DIFFERENT_POSE_DEGREES {
-            let (winner, second) = if other.objective < best.objective {
+            let (winner, second) = if scale_fair_objective(&other) < scale_fair_objective(&best) {
                 (other, best)
             } else {
                 (best, other)
