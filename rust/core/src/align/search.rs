@@ -860,6 +860,24 @@ mod tests {
     }
 
     #[test]
+    fn a_shrunk_pose_does_not_pass_for_a_close_second() {
+        // The cleaned ICT actor's case: the runner-up, turned around at 0.466 times the
+        // winner's scale, had only 1.37 times its objective, which read as an ambiguous pose.
+        let state = |scale: f64, objective: f64| IcpState {
+            transform: Similarity::new(DQuat::IDENTITY, scale, DVec3::ZERO),
+            mse: objective,
+            overlap: 1.0,
+            objective,
+            iterations: 0,
+        };
+        let (winner, shrunk) = (state(1.0, 1.0), state(0.466, 1.37));
+        assert!(objective_ratio(&shrunk, &winner) > DISTINCTNESS_TRUSTED);
+        // At the same scale the same objectives compare as they are.
+        let same_size = state(1.0, 1.37);
+        assert!((objective_ratio(&same_size, &winner) - 1.37).abs() < 1e-12);
+    }
+
+    #[test]
     fn sliding_hops_follow_a_flat_target_along_itself() {
         // On a plane, shifting along it, turning about its normal and scaling about a point
         // on it cost nothing, so the four loosest motions keep every point on the plane; and
