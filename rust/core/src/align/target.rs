@@ -76,7 +76,8 @@ pub struct AlignTarget {
 /// On a 100k-point scan (`profile_align` dense) 58% of the pairings were certified and the
 /// alignment went from about 490 to 450 ms (medians of 3 x 5 runs alternated with the tree-only
 /// build), the same pose to the last digit printed. The points that stay with the tree are the
-/// first iteration's of each run and those far off the template (hair, the trimmed part).
+/// first iteration's of each run and those far off the template (hair, the trimmed part); of
+/// those, Trimmed ICP asks the tree only for the ones trimming would keep (see its `Memory`).
 ///
 /// Tried before and not kept: the same walk without the certificate. Faster (527 -> 251 ms),
 /// but it stops short where the surface turns back, and on the ICT scenario tests clean poses
@@ -204,22 +205,29 @@ impl AlignTarget {
 
     /// Squared distance to, and position of, the closest template point to `p`: on the surface
     /// when there is one (among the triangles around the closest vertex, which is where the
-    /// closest surface point lies unless the surface folds back within one edge length).
-    #[cfg(test)]
-    pub(crate) fn closest_point(&self, p: Vec3) -> (f32, Vec3) {
+    /// closest surface point lies unless the surface folds back within one edge length); also
+    /// the closest vertex. Asks the k-d tree.
+    pub(crate) fn closest_point(&self, p: Vec3) -> (f32, Vec3, u32) {
         let (distance, vertex) = closest(&self.tree, p);
-        self.closest_point_around(p, vertex, distance)
+        let (distance, point) = self.closest_point_around(p, vertex, distance);
+        (distance, point, vertex)
     }
 
     /// [`AlignTarget::closest_point`], starting from a guess of the closest vertex (the one
-    /// found for the same scan point at the last iteration, or [`NO_VERTEX`]); also returns
-    /// the closest vertex, the next call's guess. See [`Neighbourhoods`].
+    /// found for the same scan point at the last iteration, or [`NO_VERTEX`]). See
+    /// [`Neighbourhoods`].
+    #[cfg(test)]
     pub(crate) fn closest_point_from(&self, p: Vec3, guess: u32) -> (f32, Vec3, u32) {
-        let (distance, vertex) = self
-            .walk(p, guess)
-            .unwrap_or_else(|| closest(&self.tree, p));
+        self.certified_closest_point(p, guess)
+            .unwrap_or_else(|| self.closest_point(p))
+    }
+
+    /// [`AlignTarget::closest_point`] where a walk from `guess` certifies the closest vertex
+    /// without the tree; `None` where only the tree could tell.
+    pub(crate) fn certified_closest_point(&self, p: Vec3, guess: u32) -> Option<(f32, Vec3, u32)> {
+        let (distance, vertex) = self.walk(p, guess)?;
         let (distance, point) = self.closest_point_around(p, vertex, distance);
-        (distance, point, vertex)
+        Some((distance, point, vertex))
     }
 
     /// The closest vertex to `p` and its squared distance, by walking from `guess`, when the
@@ -343,7 +351,7 @@ mod tests {
                 random() * 3.0 - 1.0,
             );
             let p = target.normalisation.forward.apply(raw);
-            let (tree_distance, tree_point) = target.closest_point(p);
+            let (tree_distance, tree_point, _) = target.closest_point(p);
             let (distance, point, vertex) = target.closest_point_from(p, guess);
             assert_eq!((distance, point), (tree_distance, tree_point), "at {raw}");
             walked += usize::from(target.walk(p, guess).is_some());
@@ -373,7 +381,7 @@ mod tests {
             .normalisation
             .forward
             .apply(Vec3::new(4.5, 4.4, 0.01));
-        let (distance, _) = target.closest_point(above);
+        let (distance, _, _) = target.closest_point(above);
         let scale = target.normalisation.forward.scale as f32;
         assert!(target.depth_axis.abs().dot(DVec3::Z) > 0.999);
         assert!(

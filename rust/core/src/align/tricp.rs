@@ -66,12 +66,15 @@ pub struct IcpState {
     pub iterations: usize,
 }
 
-/// One closest-point pair: squared distance, scan point index, template point.
+/// One closest-point pair: squared distance, scan point index, template point. A `bounded`
+/// pair holds only a lower bound of the squared distance and no template point (see
+/// [`Memory`]); trimming resolves every bounded pair it would keep.
 #[derive(Clone, Copy, Debug)]
 struct Pair {
     distance: f32,
     scan: u32,
     template: Vec3,
+    bounded: bool,
 }
 
 /// Runs Trimmed ICP from `start` for at most `iterations` Horn solves. With a positive
@@ -100,10 +103,15 @@ pub fn trimmed_icp(
     let mut pairs = Vec::with_capacity(points.len());
     let mut spare = Vec::with_capacity(points.len());
     let (mut from, mut to) = (Vec::new(), Vec::new());
-    let mut guesses = vec![NO_VERTEX; points.len()];
+    let mut memory = Memory::new(points.len());
     let mut evaluate = |transform: Similarity, pairs: &mut Vec<Pair>, solves: usize| {
-        pair_up(points, target, &transform, pairing, &mut guesses, pairs);
-        let (kept, mse) = trim(pairs, overlap);
+        pair_up(points, target, &transform, pairing, &mut memory, pairs);
+        let (kept, mse) = loop {
+            let (kept, mse) = trim(pairs, overlap);
+            if !resolve(points, target, &transform, &mut memory, &mut pairs[..kept]) {
+                break (kept, mse);
+            }
+        };
         let fraction = kept as f64 / points.len() as f64;
         (
             IcpState {
@@ -277,46 +285,182 @@ impl Step {
     }
 }
 
-/// Closest template point of every transformed scan point. `guesses` holds each scan
-/// point's closest template vertex at the last call (or [`NO_VERTEX`]), where the search for
-/// the new one starts, and is brought up to date.
+/// What the exact pairing remembers of each scan point from one call to the next: its closest
+/// template vertex, where the walk to the next one starts, and where the point last was paired
+/// exactly and how far from the template it lay then.
+///
+/// The distance to the template changes no faster than the point moves, so a point now at `q`
+/// lies at least `distance - |q - at|` from the template. Points far off it (the 30% a face
+/// scan's automatic overlap trims away against the template, more with hair) are where the
+/// walk cannot prove its end the closest vertex and the k-d tree is asked, at every iteration
+/// of every run: two fifths of the alignment's time. Their bound alone is enough wherever it
+/// shows they are trimmed; only the ones trimming would keep are then paired exactly
+/// ([`resolve`]), so the kept pairs, the overlap and the objective are those of exact
+/// pairing.
+struct Memory {
+    guesses: Vec<u32>,
+    /// Where each point was when last paired exactly, and its distance (not squared) then;
+    /// NaN before the first time.
+    exact_at: Vec<Vec3>,
+    exact_distance: Vec<f32>,
+}
+
+/// How much of a bound a pair is given: less than all of it, so that rounding never makes a
+/// bound exceed the distance.
+const BOUND_MARGIN: f32 = 1.0 - 1e-4;
+
+impl Memory {
+    fn new(points: usize) -> Self {
+        Self {
+            guesses: vec![NO_VERTEX; points],
+            exact_at: vec![Vec3::ZERO; points],
+            exact_distance: vec![f32::NAN; points],
+        }
+    }
+}
+
+/// One point's memory, borrowed for a pairing.
+struct Remembered<'a> {
+    guess: &'a mut u32,
+    at: &'a mut Vec3,
+    distance: &'a mut f32,
+}
+
+impl Remembered<'_> {
+    /// The exact pair of the point now at `q`, from the k-d tree (its walk did not certify a
+    /// closest vertex), remembered.
+    fn pair_by_tree(&mut self, target: &AlignTarget, q: Vec3, scan: u32) -> Pair {
+        let (distance, template, vertex) = target.closest_point(q);
+        self.learn(q, distance, vertex);
+        Pair {
+            distance,
+            scan,
+            template,
+            bounded: false,
+        }
+    }
+
+    fn learn(&mut self, q: Vec3, distance: f32, vertex: u32) {
+        *self.guess = vertex;
+        *self.at = q;
+        *self.distance = distance.sqrt();
+    }
+
+    /// The lower bound of the squared distance from `q` to the template, when there is one.
+    fn bound(&self, q: Vec3) -> Option<f32> {
+        let bound = (*self.distance - q.distance(*self.at)) * BOUND_MARGIN;
+        (bound > 0.0).then_some(bound * bound)
+    }
+}
+
+/// Closest template point of every transformed scan point: exact, or with `Pairing::Exact`
+/// a lower bound of the distance where no walk certifies the closest vertex and the point's
+/// [`Memory`] gives one.
 fn pair_up(
     points: &[Vec3],
     target: &AlignTarget,
     transform: &Similarity,
     pairing: Pairing,
-    guesses: &mut [u32],
+    memory: &mut Memory,
     pairs: &mut Vec<Pair>,
 ) {
-    let linear = transform.linear_f32();
-    let shift = transform.translation.as_vec3();
-    let pair = |(i, (&p, guess)): (usize, (&Vec3, &mut u32))| {
-        let q = linear * p + shift;
-        let (distance, template) = match pairing {
+    let place = placement(transform);
+    let pair = |(i, (&p, mut remembered)): (usize, (&Vec3, Remembered))| {
+        let q = place(p);
+        let scan = i as u32;
+        match pairing {
             Pairing::Exact => {
-                let (distance, template, vertex) = target.closest_point_from(q, *guess);
-                *guess = vertex;
-                (distance, template)
+                if let Some((distance, template, vertex)) =
+                    target.certified_closest_point(q, *remembered.guess)
+                {
+                    remembered.learn(q, distance, vertex);
+                    Pair {
+                        distance,
+                        scan,
+                        template,
+                        bounded: false,
+                    }
+                } else if let Some(bound) = remembered.bound(q) {
+                    Pair {
+                        distance: bound,
+                        scan,
+                        template: Vec3::NAN,
+                        bounded: true,
+                    }
+                } else {
+                    remembered.pair_by_tree(target, q, scan)
+                }
             }
             Pairing::Approximate => {
                 let (distance, vertex) = close(&target.tree, q);
-                (distance, target.points[vertex as usize])
+                Pair {
+                    distance,
+                    scan,
+                    template: target.points[vertex as usize],
+                    bounded: false,
+                }
             }
-        };
-        Pair {
-            distance,
-            scan: i as u32,
-            template,
         }
+    };
+    let Memory {
+        guesses,
+        exact_at,
+        exact_distance,
+    } = memory;
+    let remembered = |((guess, at), distance)| Remembered {
+        guess,
+        at,
+        distance,
     };
     pairs.clear();
     if points.len() >= PARALLEL_PAIRING {
-        let with_guesses = points.par_iter().zip(guesses.par_iter_mut());
-        pairs.par_extend(with_guesses.enumerate().map(pair));
+        let memories = guesses
+            .par_iter_mut()
+            .zip(exact_at.par_iter_mut())
+            .zip(exact_distance.par_iter_mut())
+            .map(remembered);
+        pairs.par_extend(points.par_iter().zip(memories).enumerate().map(pair));
     } else {
-        let with_guesses = points.iter().zip(guesses.iter_mut());
-        pairs.extend(with_guesses.enumerate().map(pair));
+        let memories = guesses
+            .iter_mut()
+            .zip(exact_at.iter_mut())
+            .zip(exact_distance.iter_mut())
+            .map(remembered);
+        pairs.extend(points.iter().zip(memories).enumerate().map(pair));
     }
+}
+
+/// Where `transform` takes a scan point, in single precision (the pairing's arithmetic, the
+/// same for every pair of one pose).
+fn placement(transform: &Similarity) -> impl Fn(Vec3) -> Vec3 + Sync {
+    let linear = transform.linear_f32();
+    let shift = transform.translation.as_vec3();
+    move |p| linear * p + shift
+}
+
+/// Pairs exactly every bounded pair among `kept`; returns whether there was one (the pairs
+/// must then be trimmed again).
+fn resolve(
+    points: &[Vec3],
+    target: &AlignTarget,
+    transform: &Similarity,
+    memory: &mut Memory,
+    kept: &mut [Pair],
+) -> bool {
+    let place = placement(transform);
+    let mut any = false;
+    for pair in kept.iter_mut().filter(|p| p.bounded) {
+        let i = pair.scan as usize;
+        let q = place(points[i]);
+        let mut remembered = Remembered {
+            guess: &mut memory.guesses[i],
+            at: &mut memory.exact_at[i],
+            distance: &mut memory.exact_distance[i],
+        };
+        *pair = remembered.pair_by_tree(target, q, pair.scan);
+        any = true;
+    }
+    any
 }
 
 /// Moves the kept pairs to the front; returns how many are kept and their mean squared distance.
@@ -377,6 +521,7 @@ mod tests {
             .iter()
             .enumerate()
             .map(|(i, &d)| Pair {
+                bounded: false,
                 distance: d,
                 scan: i as u32,
                 template: Vec3::ZERO,
@@ -409,6 +554,100 @@ mod tests {
         assert_eq!(k, 70, "kept {k}");
         assert!(p[..k].iter().all(|p| p.distance < 1.0));
         assert!(mse < 0.02);
+    }
+
+    #[test]
+    fn bounded_pairs_trim_as_exact_pairs_do() {
+        // A plane, 400 scan points just off it and 200 far above it: once paired exactly,
+        // the far ones are only bounded at the next pose, 4 units lower (where some of them
+        // come close to the plane), and the pairs trimming keeps are exactly those of
+        // pairing every point exactly.
+        let n = 30;
+        let grid: Vec<Vec3> = (0..n * n)
+            .map(|i| Vec3::new((i % n) as f32, (i / n) as f32, 0.0))
+            .collect();
+        let cell = |x: usize, y: usize| (y * n + x) as u32;
+        let triangles: Vec<[u32; 3]> = (0..n - 1)
+            .flat_map(|y| (0..n - 1).map(move |x| (x, y)))
+            .flat_map(|(x, y)| {
+                [
+                    [cell(x, y), cell(x + 1, y), cell(x + 1, y + 1)],
+                    [cell(x, y), cell(x + 1, y + 1), cell(x, y + 1)],
+                ]
+            })
+            .collect();
+        let mesh = crate::mesh::Mesh::from_triangles(grid, &triangles).unwrap();
+        let target = AlignTarget::from_mesh(&mesh, None).unwrap();
+        let raw = (0..600).map(|i| {
+            let (x, y) = (3.0 + (i % 23) as f32, 3.0 + ((i * 7) % 23) as f32);
+            let z = if i < 400 {
+                0.05 * ((i % 5) as f32 - 2.0)
+            } else {
+                5.0 + (i % 9) as f32
+            };
+            // Heights all different: a tie at the trimming's cut may go either way.
+            Vec3::new(x, y, z + 0.0001 * i as f32)
+        });
+        let points: Vec<Vec3> = raw.map(|p| target.normalisation.forward.apply(p)).collect();
+        let overlap = Overlap::Automatic { min: 0.4 };
+        let mut memory = Memory::new(points.len());
+        let mut pairs = Vec::new();
+        pair_up(
+            &points,
+            &target,
+            &Similarity::IDENTITY,
+            Pairing::Exact,
+            &mut memory,
+            &mut pairs,
+        );
+        assert!(pairs.iter().all(|p| !p.bounded));
+
+        let unit = target.normalisation.forward.scale;
+        let moved = Similarity::new(
+            glam::DQuat::from_rotation_z(0.02),
+            1.01,
+            glam::DVec3::new(0.01, -0.005, -4.0 * unit),
+        );
+        pair_up(
+            &points,
+            &target,
+            &moved,
+            Pairing::Exact,
+            &mut memory,
+            &mut pairs,
+        );
+        let bounded = pairs.iter().filter(|p| p.bounded).count();
+        assert!(bounded >= 150, "only {bounded} pairs bounded");
+        let (kept, mse) = loop {
+            let (kept, mse) = trim(&mut pairs, overlap);
+            if !resolve(&points, &target, &moved, &mut memory, &mut pairs[..kept]) {
+                break (kept, mse);
+            }
+        };
+
+        let mut exact = Vec::new();
+        let mut fresh = Memory::new(points.len());
+        pair_up(
+            &points,
+            &target,
+            &moved,
+            Pairing::Exact,
+            &mut fresh,
+            &mut exact,
+        );
+        let (exact_kept, exact_mse) = trim(&mut exact, overlap);
+        let indices = |pairs: &[Pair]| {
+            let mut scan: Vec<u32> = pairs.iter().map(|p| p.scan).collect();
+            scan.sort_unstable();
+            scan
+        };
+        assert_eq!(kept, exact_kept);
+        assert_eq!(indices(&pairs[..kept]), indices(&exact[..exact_kept]));
+        assert!(pairs[..kept].iter().all(|p| !p.bounded));
+        assert!(
+            (mse - exact_mse).abs() <= 1e-6 * exact_mse,
+            "{mse} against {exact_mse}"
+        );
     }
 
     #[test]
