@@ -882,21 +882,7 @@ mod tests {
         // On a plane, shifting along it, turning about its normal and scaling about a point
         // on it cost nothing, so the four loosest motions keep every point on the plane; and
         // a hop really moves the points.
-        let n = 30;
-        let positions: Vec<Vec3> = (0..n * n)
-            .map(|i| Vec3::new((i % n) as f32, (i / n) as f32, 0.0))
-            .collect();
-        let cell = |x: usize, y: usize| (y * n + x) as u32;
-        let triangles: Vec<[u32; 3]> = (0..n - 1)
-            .flat_map(|y| (0..n - 1).map(move |x| (x, y)))
-            .flat_map(|(x, y)| {
-                [
-                    [cell(x, y), cell(x + 1, y), cell(x + 1, y + 1)],
-                    [cell(x, y), cell(x + 1, y + 1), cell(x, y + 1)],
-                ]
-            })
-            .collect();
-        let mesh = crate::mesh::Mesh::from_triangles(positions, &triangles).unwrap();
+        let mesh = super::super::target::tests::unit_grid(30);
         let target = AlignTarget::from_mesh(&mesh, None).unwrap();
         let points: Vec<Vec3> = target.points.iter().step_by(7).copied().collect();
         let state = IcpState {

@@ -303,8 +303,26 @@ fn least_spread_axis(points: &[Vec3]) -> DVec3 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+
+    /// The plane z = 0 over an n x n grid of unit cells' corners, two triangles a cell.
+    pub(crate) fn unit_grid(n: usize) -> Mesh {
+        let positions: Vec<Vec3> = (0..n * n)
+            .map(|i| Vec3::new((i % n) as f32, (i / n) as f32, 0.0))
+            .collect();
+        let cell = |x: usize, y: usize| (y * n + x) as u32;
+        let triangles: Vec<[u32; 3]> = (0..n - 1)
+            .flat_map(|y| (0..n - 1).map(move |x| (x, y)))
+            .flat_map(|(x, y)| {
+                [
+                    [cell(x, y), cell(x + 1, y), cell(x + 1, y + 1)],
+                    [cell(x, y), cell(x + 1, y + 1), cell(x, y + 1)],
+                ]
+            })
+            .collect();
+        Mesh::from_triangles(positions, &triangles).unwrap()
+    }
 
     /// Two sheets joined along one side (a fold), a fifth of an edge apart there and opening
     /// up away from it, and points around them: every pairing agrees with the tree's, and the
@@ -367,15 +385,7 @@ mod tests {
 
     #[test]
     fn pairs_land_between_vertices_on_a_mesh() {
-        let grid: Vec<Vec3> = (0..100)
-            .map(|i| Vec3::new((i % 10) as f32, (i / 10) as f32, 0.0))
-            .collect();
-        let triangles: Vec<[u32; 3]> = (0..81)
-            .filter(|i| i % 10 != 9)
-            .flat_map(|i| [[i, i + 1, i + 11], [i, i + 11, i + 10]])
-            .collect();
-        let mesh = Mesh::from_triangles(grid, &triangles).unwrap();
-        let target = AlignTarget::from_mesh(&mesh, None).unwrap();
+        let target = AlignTarget::from_mesh(&unit_grid(10), None).unwrap();
         // A point just above the middle of a cell is on the surface, not on a vertex.
         let above = target
             .normalisation

@@ -568,21 +568,7 @@ mod tests {
         // the far ones are only bounded at the next pose, 4 units lower (where some of them
         // come close to the plane), and the pairs trimming keeps are exactly those of
         // pairing every point exactly.
-        let n = 30;
-        let grid: Vec<Vec3> = (0..n * n)
-            .map(|i| Vec3::new((i % n) as f32, (i / n) as f32, 0.0))
-            .collect();
-        let cell = |x: usize, y: usize| (y * n + x) as u32;
-        let triangles: Vec<[u32; 3]> = (0..n - 1)
-            .flat_map(|y| (0..n - 1).map(move |x| (x, y)))
-            .flat_map(|(x, y)| {
-                [
-                    [cell(x, y), cell(x + 1, y), cell(x + 1, y + 1)],
-                    [cell(x, y), cell(x + 1, y + 1), cell(x, y + 1)],
-                ]
-            })
-            .collect();
-        let mesh = crate::mesh::Mesh::from_triangles(grid, &triangles).unwrap();
+        let mesh = super::super::target::tests::unit_grid(30);
         let target = AlignTarget::from_mesh(&mesh, None).unwrap();
         let raw = (0..600).map(|i| {
             let (x, y) = (3.0 + (i % 23) as f32, 3.0 + ((i * 7) % 23) as f32);
