@@ -103,7 +103,7 @@ pub fn trimmed_icp(
     let mut pairs = Vec::with_capacity(points.len());
     let mut spare = Vec::with_capacity(points.len());
     let (mut from, mut to) = (Vec::new(), Vec::new());
-    let mut memory = Memory::new(points.len());
+    let mut memory = vec![Memory::NONE; points.len()];
     let mut evaluate = |transform: Similarity, pairs: &mut Vec<Pair>, solves: usize| {
         pair_up(points, target, &transform, pairing, &mut memory, pairs);
         // Each round pairs at least one more point exactly, so the rounds end.
@@ -286,7 +286,7 @@ impl Step {
     }
 }
 
-/// What the exact pairing remembers of each scan point from one call to the next: its closest
+/// What the exact pairing remembers of one scan point from one call to the next: its closest
 /// template vertex, where the walk to the next one starts, and where the point last was paired
 /// exactly and how far from the template it lay then.
 ///
@@ -299,12 +299,13 @@ impl Step {
 /// ([`resolve`]), so the kept pairs, the overlap and the objective are those of exact
 /// pairing. On a 100k-point scan (`profile_align` dense) the alignment went from about 427 to
 /// 332 ms, the polish from about 260 to 185 ms.
+#[derive(Clone, Copy)]
 struct Memory {
-    guesses: Vec<u32>,
-    /// Where each point was when last paired exactly, and its distance (not squared) then;
+    guess: u32,
+    /// Where the point was when last paired exactly, and its distance (not squared) then;
     /// NaN before the first time.
-    exact_at: Vec<Vec3>,
-    exact_distance: Vec<f32>,
+    at: Vec3,
+    distance: f32,
 }
 
 /// How much of a bound a pair is given: less than all of it, so that rounding never makes a
@@ -312,38 +313,36 @@ struct Memory {
 const BOUND_MARGIN: f32 = 1.0 - 1e-4;
 
 impl Memory {
-    fn new(points: usize) -> Self {
-        Self {
-            guesses: vec![NO_VERTEX; points],
-            exact_at: vec![Vec3::ZERO; points],
-            exact_distance: vec![f32::NAN; points],
-        }
-    }
+    const NONE: Self = Self {
+        guess: NO_VERTEX,
+        at: Vec3::ZERO,
+        distance: f32::NAN,
+    };
 
-    /// Point `i`'s memory.
-    fn of(&mut self, i: usize) -> Remembered<'_> {
-        Remembered {
-            guess: &mut self.guesses[i],
-            at: &mut self.exact_at[i],
-            distance: &mut self.exact_distance[i],
-        }
-    }
-}
-
-/// One point's memory, borrowed for a pairing.
-struct Remembered<'a> {
-    guess: &'a mut u32,
-    at: &'a mut Vec3,
-    distance: &'a mut f32,
-}
-
-impl Remembered<'_> {
     /// The exact pair of the point now at `q`, from the k-d tree (its walk did not certify a
     /// closest vertex), remembered.
     fn pair_by_tree(&mut self, target: &AlignTarget, q: Vec3, scan: u32) -> Pair {
         let (distance, template, vertex) = target.closest_point(q);
         self.learn(q, distance, vertex);
-        Pair {
+        Pair::exact(distance, scan, template)
+    }
+
+    fn learn(&mut self, q: Vec3, distance: f32, vertex: u32) {
+        self.guess = vertex;
+        self.at = q;
+        self.distance = distance.sqrt();
+    }
+
+    /// The lower bound of the squared distance from `q` to the template, when there is one.
+    fn bound(&self, q: Vec3) -> Option<f32> {
+        let bound = (self.distance - q.distance(self.at)) * BOUND_MARGIN;
+        (bound > 0.0).then_some(bound * bound)
+    }
+}
+
+impl Pair {
+    fn exact(distance: f32, scan: u32, template: Vec3) -> Self {
+        Self {
             distance,
             scan,
             template,
@@ -351,16 +350,13 @@ impl Remembered<'_> {
         }
     }
 
-    fn learn(&mut self, q: Vec3, distance: f32, vertex: u32) {
-        *self.guess = vertex;
-        *self.at = q;
-        *self.distance = distance.sqrt();
-    }
-
-    /// The lower bound of the squared distance from `q` to the template, when there is one.
-    fn bound(&self, q: Vec3) -> Option<f32> {
-        let bound = (*self.distance - q.distance(*self.at)) * BOUND_MARGIN;
-        (bound > 0.0).then_some(bound * bound)
+    fn bounded(bound: f32, scan: u32) -> Self {
+        Self {
+            distance: bound,
+            scan,
+            template: Vec3::NAN,
+            bounded: true,
+        }
     }
 }
 
@@ -372,72 +368,37 @@ fn pair_up(
     target: &AlignTarget,
     transform: &Similarity,
     pairing: Pairing,
-    memory: &mut Memory,
+    memory: &mut [Memory],
     pairs: &mut Vec<Pair>,
 ) {
     let place = placement(transform);
-    let pair = |(i, (&p, mut remembered)): (usize, (&Vec3, Remembered))| {
+    let pair = |(i, (&p, memory)): (usize, (&Vec3, &mut Memory))| {
         let q = place(p);
         let scan = i as u32;
         match pairing {
-            Pairing::Exact => {
-                if let Some((distance, template, vertex)) =
-                    target.certified_closest_point(q, *remembered.guess)
-                {
-                    remembered.learn(q, distance, vertex);
-                    Pair {
-                        distance,
-                        scan,
-                        template,
-                        bounded: false,
-                    }
-                } else if let Some(bound) = remembered.bound(q) {
-                    Pair {
-                        distance: bound,
-                        scan,
-                        template: Vec3::NAN,
-                        bounded: true,
-                    }
-                } else {
-                    remembered.pair_by_tree(target, q, scan)
+            Pairing::Exact => match target.certified_closest_point(q, memory.guess) {
+                Some((distance, template, vertex)) => {
+                    memory.learn(q, distance, vertex);
+                    Pair::exact(distance, scan, template)
                 }
-            }
+                None => match memory.bound(q) {
+                    Some(bound) => Pair::bounded(bound, scan),
+                    None => memory.pair_by_tree(target, q, scan),
+                },
+            },
             Pairing::Approximate => {
                 let (distance, vertex) = close(&target.tree, q);
-                Pair {
-                    distance,
-                    scan,
-                    template: target.points[vertex as usize],
-                    bounded: false,
-                }
+                Pair::exact(distance, scan, target.points[vertex as usize])
             }
         }
     };
-    let Memory {
-        guesses,
-        exact_at,
-        exact_distance,
-    } = memory;
-    let remembered = |((guess, at), distance)| Remembered {
-        guess,
-        at,
-        distance,
-    };
     pairs.clear();
     if points.len() >= PARALLEL_PAIRING {
-        let memories = guesses
-            .par_iter_mut()
-            .zip(exact_at.par_iter_mut())
-            .zip(exact_distance.par_iter_mut())
-            .map(remembered);
-        pairs.par_extend(points.par_iter().zip(memories).enumerate().map(pair));
+        let with_memory = points.par_iter().zip(memory.par_iter_mut());
+        pairs.par_extend(with_memory.enumerate().map(pair));
     } else {
-        let memories = guesses
-            .iter_mut()
-            .zip(exact_at.iter_mut())
-            .zip(exact_distance.iter_mut())
-            .map(remembered);
-        pairs.extend(points.iter().zip(memories).enumerate().map(pair));
+        let with_memory = points.iter().zip(memory.iter_mut());
+        pairs.extend(with_memory.enumerate().map(pair));
     }
 }
 
@@ -455,15 +416,14 @@ fn resolve(
     points: &[Vec3],
     target: &AlignTarget,
     transform: &Similarity,
-    memory: &mut Memory,
+    memory: &mut [Memory],
     kept: &mut [Pair],
 ) -> bool {
     let place = placement(transform);
     let mut any = false;
     for pair in kept.iter_mut().filter(|p| p.bounded) {
         let i = pair.scan as usize;
-        let q = place(points[i]);
-        *pair = memory.of(i).pair_by_tree(target, q, pair.scan);
+        *pair = memory[i].pair_by_tree(target, place(points[i]), pair.scan);
         any = true;
     }
     any
@@ -526,12 +486,7 @@ mod tests {
         distances
             .iter()
             .enumerate()
-            .map(|(i, &d)| Pair {
-                bounded: false,
-                distance: d,
-                scan: i as u32,
-                template: Vec3::ZERO,
-            })
+            .map(|(i, &d)| Pair::exact(d, i as u32, Vec3::ZERO))
             .collect()
     }
 
@@ -582,7 +537,7 @@ mod tests {
         });
         let points: Vec<Vec3> = raw.map(|p| target.normalisation.forward.apply(p)).collect();
         let overlap = Overlap::Automatic { min: 0.4 };
-        let mut memory = Memory::new(points.len());
+        let mut memory = vec![Memory::NONE; points.len()];
         let mut pairs = Vec::new();
         pair_up(
             &points,
@@ -618,7 +573,7 @@ mod tests {
         };
 
         let mut exact = Vec::new();
-        let mut fresh = Memory::new(points.len());
+        let mut fresh = vec![Memory::NONE; points.len()];
         pair_up(
             &points,
             &target,
