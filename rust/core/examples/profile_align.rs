@@ -9,12 +9,15 @@
 //!   0..=9408, cm), turned and shifted by a fixed pose.
 //! - `dense`: 100k points sampled uniformly on that face region's triangles, posed the same
 //!   way: the size the 300 ms target is for.
+//! - `dense-ict`: the same scan against the ICT neutral head (face region as above) instead
+//!   of the built-in template, as `bench/align/bench_align.py` aligns (here an exact fit: the
+//!   scan is sampled from that head's own face).
 //! - a path ending in `.obj` or `.ply`: that mesh's vertices, as they are (a cleaned scan, for
 //!   instance).
 //!
 //! Each scenario prints the median of every phase over RUNS runs, the end-to-end median
-//! (target built from the template mesh, then aligned), and the pose found, so that two builds
-//! can be compared for speed and for their answer.
+//! (target built from the template mesh, then aligned), and the pose found to the last digit,
+//! so that two builds can be compared for speed and for their answer.
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -43,10 +46,13 @@ fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let template = Template::builtin();
     let region = face_region(&template);
-    let mut scenarios: Vec<(&str, Vec<Vec3>)> = Vec::new();
+    // Name, scan, and the template (mesh and face region) it is aligned to.
+    let mut scenarios: Vec<(&str, Vec<Vec3>, fidmark_core::Mesh, Vec<u32>)> = Vec::new();
+    let builtin =
+        |name: &'static str, scan: Vec<Vec3>| (name, scan, template.mesh.clone(), region.clone());
     if wants("james") {
         match read_mesh(root.join(".cache/data/menpo3d/james.obj")) {
-            Ok(mesh) => scenarios.push(("james", mesh.positions().to_vec())),
+            Ok(mesh) => scenarios.push(builtin("james", mesh.positions().to_vec())),
             Err(e) => eprintln!("james skipped: {e}"),
         }
     }
@@ -55,19 +61,29 @@ fn main() {
         .filter(|w| w.ends_with(".obj") || w.ends_with(".ply"))
     {
         match read_mesh(path) {
-            Ok(mesh) => scenarios.push((path.as_str(), mesh.positions().to_vec())),
+            Ok(mesh) => scenarios.push((
+                path.as_str(),
+                mesh.positions().to_vec(),
+                template.mesh.clone(),
+                region.clone(),
+            )),
             Err(e) => eprintln!("{path} skipped: {e}"),
         }
     }
-    if wants("ict") || wants("dense") {
+    if wants("ict") || wants("dense") || wants("dense-ict") {
         match read_mesh(root.join("../shared/data/ict-facekit/neutral.obj")) {
             Ok(neutral) => {
                 let (face, triangles) = ict_face(&neutral);
+                let dense = posed(&sample_surface(&face, &triangles, 100_000));
                 if wants("ict") {
-                    scenarios.push(("ict", posed(&face)));
+                    scenarios.push(builtin("ict", posed(&face)));
+                }
+                if wants("dense-ict") {
+                    let face_region = (0..=ICT_FACE_LAST).collect();
+                    scenarios.push(("dense-ict", dense.clone(), neutral.clone(), face_region));
                 }
                 if wants("dense") {
-                    scenarios.push(("dense", posed(&sample_surface(&face, &triangles, 100_000))));
+                    scenarios.push(builtin("dense", dense));
                 }
             }
             Err(e) => eprintln!("ict skipped: {e}"),
@@ -75,13 +91,13 @@ fn main() {
     }
 
     let params = AlignParams::default();
-    for (name, scan) in &scenarios {
+    for (name, scan, mesh, face) in &scenarios {
         let mut totals = Vec::new();
         let mut phases: Vec<AlignTimings> = Vec::new();
         let mut last: Option<Alignment> = None;
         for _ in 0..runs {
             let start = Instant::now();
-            let target = AlignTarget::from_mesh(&template.mesh, Some(&region)).expect("target");
+            let target = AlignTarget::from_mesh(mesh, Some(face)).expect("target");
             let built = start.elapsed();
             let (found, mut timings) = align_timed(scan, &target, &params).expect("align");
             totals.push(start.elapsed());
@@ -123,11 +139,7 @@ fn main() {
             found.iterations,
             found.seeds
         );
-        println!(
-            "  rotation {:.5?} scale {:.6}",
-            t.rotation.to_array(),
-            t.scale
-        );
+        println!("  rotation {:?} scale {:?}", t.rotation.to_array(), t.scale);
     }
 }
 
