@@ -297,8 +297,15 @@ impl Step {
 /// of every run: two fifths of the alignment's time. Their bound alone is enough wherever it
 /// shows they are trimmed; only the ones trimming would keep are then paired exactly
 /// ([`resolve`]), so the kept pairs, the overlap and the objective are those of exact
-/// pairing. On a 100k-point scan (`profile_align` dense) the alignment went from about 427 to
-/// 332 ms, the polish from about 260 to 185 ms.
+/// pairing, but for rare pairs: a pair's distance is to the triangles around its closest
+/// vertex, which miss the closest surface point where the surface folds back within an edge
+/// or two, and where the closest vertex then changes, that distance can drop faster than the
+/// point moved, below its bound. (On a grid crumpled by up to an edge length, 12 of 1,986
+/// bounds exceeded their pair's distance; on `profile_align`'s 100k-point scans, resolving
+/// more of the bounded pairs changed the course of the alignment by 0.05 degrees. A bound
+/// that always holds, the distance to the closest vertex less the longest edge near it, is
+/// too weak to spare the tree: 25% slower.) On a 100k-point scan (`profile_align` dense) the alignment
+/// went from about 427 to 332 ms, the polish from about 260 to 185 ms.
 #[derive(Clone, Copy)]
 struct Memory {
     guess: u32,
