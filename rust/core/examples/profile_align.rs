@@ -48,8 +48,7 @@ fn main() {
     let region = face_region(&template);
     // Name, scan, and the template (mesh and face region) it is aligned to.
     let mut scenarios: Vec<(&str, Vec<Vec3>, fidmark_core::Mesh, Vec<u32>)> = Vec::new();
-    let builtin =
-        |name: &'static str, scan: Vec<Vec3>| (name, scan, template.mesh.clone(), region.clone());
+    let builtin = |name, scan| (name, scan, template.mesh.clone(), region.clone());
     if wants("james") {
         match read_mesh(root.join(".cache/data/menpo3d/james.obj")) {
             Ok(mesh) => scenarios.push(builtin("james", mesh.positions().to_vec())),
@@ -61,12 +60,7 @@ fn main() {
         .filter(|w| w.ends_with(".obj") || w.ends_with(".ply"))
     {
         match read_mesh(path) {
-            Ok(mesh) => scenarios.push((
-                path.as_str(),
-                mesh.positions().to_vec(),
-                template.mesh.clone(),
-                region.clone(),
-            )),
+            Ok(mesh) => scenarios.push(builtin(path.as_str(), mesh.positions().to_vec())),
             Err(e) => eprintln!("{path} skipped: {e}"),
         }
     }

@@ -106,13 +106,7 @@ pub fn trimmed_icp(
     let mut memory = vec![Memory::NONE; points.len()];
     let mut evaluate = |transform: Similarity, pairs: &mut Vec<Pair>, solves: usize| {
         pair_up(points, target, &transform, pairing, &mut memory, pairs);
-        // Each round pairs at least one more point exactly, so the rounds end.
-        let (kept, mse) = loop {
-            let (kept, mse) = trim(pairs, overlap);
-            if !resolve(points, target, &transform, &mut memory, &mut pairs[..kept]) {
-                break (kept, mse);
-            }
-        };
+        let (kept, mse) = trim_exactly(points, target, &transform, &mut memory, pairs, overlap);
         let fraction = kept as f64 / points.len() as f64;
         (
             IcpState {
@@ -296,16 +290,18 @@ impl Step {
 /// walk cannot prove its end the closest vertex and the k-d tree is asked, at every iteration
 /// of every run: two fifths of the alignment's time. Their bound alone is enough wherever it
 /// shows they are trimmed; only the ones trimming would keep are then paired exactly
-/// ([`resolve`]), so the kept pairs, the overlap and the objective are those of exact
-/// pairing, but for rare pairs: a pair's distance is to the triangles around its closest
-/// vertex, which miss the closest surface point where the surface folds back within an edge
-/// or two, and where the closest vertex then changes, that distance can drop faster than the
-/// point moved, below its bound. (On a grid crumpled by up to an edge length, 12 of 1,986
-/// bounds exceeded their pair's distance; on `profile_align`'s 100k-point scans, resolving
-/// more of the bounded pairs changed the course of the alignment by 0.05 degrees. A bound
-/// that always holds, the distance to the closest vertex less the longest edge near it, is
-/// too weak to spare the tree: 25% slower.) On a 100k-point scan (`profile_align` dense) the alignment
-/// went from about 427 to 332 ms, the polish from about 260 to 185 ms.
+/// ([`trim_exactly`]), so the kept pairs, the overlap and the objective are those of exact
+/// pairing. On a 100k-point scan (`profile_align` dense) the alignment went from about 427 to
+/// 332 ms, the polish from about 260 to 185 ms.
+///
+/// But for rare pairs: a pair's distance is to the triangles around its closest vertex, which
+/// miss the closest surface point where the surface folds back within an edge or two, and where
+/// the closest vertex then changes, that distance can drop faster than the point moved, below
+/// its bound. On a grid crumpled by up to an edge length, 12 of 1,986 bounds exceeded their
+/// pair's distance; on `profile_align`'s 100k-point scans, resolving more of the bounded pairs
+/// changed the course of the alignment by 0.05 degrees. A bound that always holds, the
+/// distance to the closest vertex less the longest edge near it, is too weak to spare the
+/// tree: 25% slower.
 #[derive(Clone, Copy)]
 struct Memory {
     guess: u32,
@@ -434,6 +430,26 @@ fn resolve(
         any = true;
     }
     any
+}
+
+/// Trims `pairs` as exact pairing would: the bounded pairs among the kept ones are paired
+/// exactly ([`resolve`]) and the pairs trimmed again, until none is kept. Returns how many are
+/// kept (in front) and their mean squared distance.
+fn trim_exactly(
+    points: &[Vec3],
+    target: &AlignTarget,
+    transform: &Similarity,
+    memory: &mut [Memory],
+    pairs: &mut [Pair],
+    overlap: Overlap,
+) -> (usize, f64) {
+    // Each round pairs at least one more point exactly, so the rounds end.
+    loop {
+        let (kept, mse) = trim(pairs, overlap);
+        if !resolve(points, target, transform, memory, &mut pairs[..kept]) {
+            return (kept, mse);
+        }
+    }
 }
 
 /// Moves the kept pairs to the front; returns how many are kept and their mean squared distance.
@@ -572,12 +588,7 @@ mod tests {
         );
         let bounded = pairs.iter().filter(|p| p.bounded).count();
         assert!(bounded >= 150, "only {bounded} pairs bounded");
-        let (kept, mse) = loop {
-            let (kept, mse) = trim(&mut pairs, overlap);
-            if !resolve(&points, &target, &moved, &mut memory, &mut pairs[..kept]) {
-                break (kept, mse);
-            }
-        };
+        let (kept, mse) = trim_exactly(&points, &target, &moved, &mut memory, &mut pairs, overlap);
 
         let mut exact = Vec::new();
         let mut fresh = vec![Memory::NONE; points.len()];
