@@ -1,5 +1,8 @@
 """fidmark.clean: the cleanup stage from Python."""
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -81,3 +84,24 @@ def test_ict_head_cleans_to_one_manifold_component(ict_neutral_path):
     # The eyeballs are separate components and go; UVs survive.
     assert result["mesh"].uvs is not None
     assert report["steps"][2]["found"] == 4
+
+
+def test_hole_patches_on_synthetic_scans_are_smooth_inside_their_rims():
+    """The accuracy benchmark's virtual scanner leaves a hundred-odd holes per scan (occlusion
+    behind the nose, in the nostrils, at the eyes and ears, plus punched ones). Inside every
+    patch's rim (triangles without a border vertex) neighbouring normals stay within
+    max(30 degrees, the surrounding surface's own largest angle at the border); at the rim the
+    border's own jaggedness can fold a few."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench" / "accuracy"))
+    import synth
+
+    if not (synth.ICT / "meta.json").exists():
+        pytest.skip(f"ICT FaceKit data not found at {synth.ICT}")
+    kit = synth.FaceKit.load()
+    for actor, expression in [(0, "mild_smile"), (1, "jaw_open"), (2, "brow_raise")]:
+        scan = synth.make_scan(kit, seed=0, actor=actor, expression=expression)
+        holes = fidmark.clean(fidmark.Mesh(scan.positions, scan.triangles))["report"]["holes"]
+        assert holes["filled"] > 100 and not holes["skipped"], (scan.name, holes)
+        assert holes["folded_inside"] == 0, (scan.name, holes)
+        assert holes["max_patch_inside_normal_angle_degrees"] > 10.0, (scan.name, holes)
+        assert holes["folded"] < 0.1 * holes["filled"], (scan.name, holes)

@@ -17,7 +17,11 @@
 //!    turns back on itself (eyelids and lips rolling into their linings) that patch folds;
 //!    it is then faired as a membrane (Laplace equation, border fixed) instead. The sparse
 //!    systems, written in their symmetric positive definite form, are solved by faer's
-//!    Cholesky factorisation.
+//!    Cholesky factorisation;
+//! 4. unfold the rim: a patch that still folds does so at its rim, next to the border (on
+//!    bench/accuracy's synthetic scans, none folds inside it). Its edges between two border
+//!    vertices get a vertex in the middle, and edges whose quad is flatter the other way are
+//!    flipped, each faired again and kept only where the patch comes out flatter.
 //!
 //! New vertices get UVs interpolated from the border: each is a centroid of three earlier
 //! vertices, and gets the mean of their UVs.
@@ -103,8 +107,14 @@ pub fn fill_all(work: &mut Work, options: &CleanupOptions) -> HoleReport {
                 report.max_patch_normal_angle_degrees = report
                     .max_patch_normal_angle_degrees
                     .max(patch.max_normal_angle_degrees);
+                report.max_patch_inside_normal_angle_degrees = report
+                    .max_patch_inside_normal_angle_degrees
+                    .max(patch.max_inside_normal_angle_degrees);
                 if patch.folded() {
                     report.folded += 1;
+                }
+                if patch.folded_inside() {
+                    report.folded_inside += 1;
                 }
                 patch.add_to(work);
             }
@@ -235,6 +245,28 @@ impl Patch<'_> {
         max_normal_angle(|v| self.position(v), &self.triangles)
     }
 
+    /// The same inside the rim: between triangles with no corner on the border.
+    fn max_inside_normal_angle(&self) -> f32 {
+        max_normal_angle_inside(|v| self.position(v), &self.triangles, self.base)
+    }
+
+    /// A copy of what the repairs of a folded patch change.
+    fn shape(&self) -> Shape {
+        Shape {
+            triangles: self.triangles.clone(),
+            added: self.added.clone(),
+            added_scale: self.added_scale.clone(),
+            added_uv: self.added_uv.clone(),
+        }
+    }
+
+    fn restore(&mut self, shape: Shape) {
+        self.triangles = shape.triangles;
+        self.added = shape.added;
+        self.added_scale = shape.added_scale;
+        self.added_uv = shape.added_uv;
+    }
+
     /// Drops every new vertex (the triangles must no longer use them).
     fn forget_added_vertices(&mut self) {
         self.added.clear();
@@ -253,6 +285,7 @@ impl Patch<'_> {
     fn finish(self, surrounding_normal_angle_degrees: f32) -> Filled {
         Filled {
             max_normal_angle_degrees: self.max_normal_angle(),
+            max_inside_normal_angle_degrees: self.max_inside_normal_angle(),
             surrounding_normal_angle_degrees,
             uvs: self
                 .triangles
@@ -266,6 +299,14 @@ impl Patch<'_> {
     }
 }
 
+/// A patch's triangles and new vertices, kept while a repair is tried.
+struct Shape {
+    triangles: Vec<[u32; 3]>,
+    added: Vec<Vec3>,
+    added_scale: Vec<f32>,
+    added_uv: Vec<Vec2>,
+}
+
 /// A filled hole, ready to be added to the mesh.
 struct Filled {
     base: u32,
@@ -273,6 +314,9 @@ struct Filled {
     triangles: Vec<[u32; 3]>,
     uvs: Vec<[Vec2; 3]>,
     max_normal_angle_degrees: f32,
+    /// The same angle inside the patch's rim: between two triangles neither of which has a
+    /// border vertex.
+    max_inside_normal_angle_degrees: f32,
     /// The same angle over the mesh's triangles at the hole's border: how sharply the
     /// surface already bends where the patch meets it.
     surrounding_normal_angle_degrees: f32,
@@ -284,6 +328,12 @@ impl Filled {
     /// an ear's rim cannot be flatter than the rim).
     fn folded(&self) -> bool {
         self.max_normal_angle_degrees > FOLD_DEGREES.max(self.surrounding_normal_angle_degrees)
+    }
+
+    /// Whether the patch folds inside its rim, where no triangle touches the border.
+    fn folded_inside(&self) -> bool {
+        self.max_inside_normal_angle_degrees
+            > FOLD_DEGREES.max(self.surrounding_normal_angle_degrees)
     }
 
     /// Adds the new vertices and the triangles to the mesh, renumbering the new vertices
@@ -354,8 +404,38 @@ fn fill(
                 patch.forget_added_vertices();
             }
         }
+        if patch.max_normal_angle() > FOLD_DEGREES
+            && patch.max_inside_normal_angle() <= FOLD_DEGREES
+        {
+            unfold_rim(work, context, &ring, &mut patch);
+        }
     }
     Ok(patch.finish(surrounding_normal_angle(work, context, &ring)))
+}
+
+/// Where a faired patch still folds only at its rim (inside it, on bench/accuracy's
+/// synthetic scans, none does; the ICT head's linings do): rim triangles with all three corners on the border, which
+/// the fairing cannot move, and rim edges that join the border at the wrong vertex. Two
+/// repairs are tried in turn, each kept only if the patch comes out flatter: a vertex in the
+/// middle of every edge between two border vertices, faired with the rest; then flips of the
+/// edges whose quad is flatter the other way. On 12 synthetic scans, folded patches 90 -> 57
+/// of 1,806 (the middle vertices alone: 73). Fairing again after the flips folded no fewer
+/// and made the cleanup benchmark 15% slower.
+fn unfold_rim(work: &Work, context: &Context, ring: &[u32], patch: &mut Patch) {
+    let mut flattest = patch.max_normal_angle();
+    let before = patch.shape();
+    if split_border_chords(patch)
+        && fair_flattest(work, context, ring, patch).is_ok()
+        && patch.max_normal_angle() < flattest
+    {
+        flattest = patch.max_normal_angle();
+    } else {
+        patch.restore(before);
+    }
+    let before = patch.triangles.clone();
+    if flip_toward_flatter(context, patch) && patch.max_normal_angle() >= flattest {
+        patch.triangles = before;
+    }
 }
 
 /// Fairs the patch's new vertices smoothly, or, where that folds, as a membrane if that
@@ -688,6 +768,179 @@ fn refine(context: &Context, patch: &mut Patch) {
         relax(context, patch);
     }
     relax(context, patch);
+}
+
+/// Splits every interior patch edge whose two ends are on the border at its midpoint (the
+/// new vertex gets their mean edge-length scale and UV); false when there is none.
+fn split_border_chords(patch: &mut Patch) -> bool {
+    let chords: Vec<[u32; 2]> = interior_edges(&sorted_sides(&patch.triangles))
+        .map(|(edge, _)| edge)
+        .filter(|edge| edge.iter().all(|&v| v < patch.base))
+        .collect();
+    if chords.is_empty() {
+        return false;
+    }
+    let mut middle: HashMap<[u32; 2], u32> = HashMap::with_capacity(chords.len());
+    for [a, b] in chords {
+        let centre = (patch.position(a) + patch.position(b)) / 2.0;
+        let scale = (patch.scale(a) + patch.scale(b)) / 2.0;
+        let uv = (patch.uv(a) + patch.uv(b)) / 2.0;
+        middle.insert([a, b], patch.add_vertex(centre, scale, uv));
+    }
+    let current = std::mem::take(&mut patch.triangles);
+    for t in current {
+        // m[k]: the vertex in the middle of side k (corners k and k + 1), if it was split.
+        let m: [Option<u32>; 3] =
+            std::array::from_fn(|k| middle.get(&edge_key(t[k], t[(k + 1) % 3])).copied());
+        patch.triangles.extend(split_sides(t, m));
+    }
+    true
+}
+
+/// Triangle `t` with the sides that have a middle vertex `m[k]` split there, orientation
+/// kept: one split side makes two triangles, two make three, three make four.
+fn split_sides(t: [u32; 3], m: [Option<u32>; 3]) -> Vec<[u32; 3]> {
+    let corner = |k: usize| t[k % 3];
+    match m {
+        [None, None, None] => vec![t],
+        [Some(a), Some(b), Some(c)] => vec![[t[0], a, c], [a, t[1], b], [c, b, t[2]], [a, b, c]],
+        _ => {
+            let split = |k: usize| m[k % 3];
+            let count = m.iter().flatten().count();
+            if count == 1 {
+                let k = (0..3).find(|&k| split(k).is_some()).expect("one side");
+                let mk = split(k).expect("split");
+                vec![
+                    [corner(k), mk, corner(k + 2)],
+                    [mk, corner(k + 1), corner(k + 2)],
+                ]
+            } else {
+                // Sides k and k + 1 are split, side k + 2 is not.
+                let k = (0..3)
+                    .find(|&k| split(k).is_some() && split(k + 1).is_some())
+                    .expect("two neighbouring sides");
+                let (mk, next) = (split(k).expect("split"), split(k + 1).expect("split"));
+                vec![
+                    [mk, corner(k + 1), next],
+                    [corner(k), mk, next],
+                    [corner(k), next, corner(k + 2)],
+                ]
+            }
+        }
+    }
+}
+
+/// Flips interior patch edges where the largest angle between neighbouring normals over
+/// the flip's two triangles and their four neighbours falls, sweeping the patch until no
+/// flip helps (at most a few sweeps); false when nothing was flipped. A flip that would make
+/// an edge the patch or the mesh already has, or a triangle with no area, is refused.
+fn flip_toward_flatter(context: &Context, patch: &mut Patch) -> bool {
+    const SWEEPS: usize = 10;
+    let sides = sorted_sides(&patch.triangles);
+    let mut adjacency = Adjacency::new(&patch.triangles, &sides);
+    let mut present: HashSet<[u32; 2]> = sides.iter().map(|&(edge, _)| edge).collect();
+    let mut flipped_any = false;
+    for _ in 0..SWEEPS {
+        let mut flipped = false;
+        for f in 0..patch.triangles.len() {
+            for side in 0..3 {
+                let Some(g) = adjacency.across(f, side) else {
+                    continue;
+                };
+                let Some(quad) = Quad::around(patch, &adjacency, f, side, g) else {
+                    continue;
+                };
+                let new_edge = edge_key(quad.c, quad.d);
+                if present.contains(&new_edge) || context.has_edge(quad.c, quad.d) {
+                    continue;
+                }
+                if quad.flatter_flipped(patch) && adjacency.flip(&mut patch.triangles, f, side, g) {
+                    present.remove(&edge_key(quad.a, quad.b));
+                    present.insert(new_edge);
+                    flipped = true;
+                }
+            }
+        }
+        flipped_any |= flipped;
+        if !flipped {
+            break;
+        }
+    }
+    flipped_any
+}
+
+/// Two patch triangles f = (a, b, c) and g = (b, a, d) across their shared side (a, b), with
+/// the triangles across their four other sides.
+struct Quad {
+    a: u32,
+    b: u32,
+    c: u32,
+    d: u32,
+    /// Across (b, c), (c, a), (a, d) and (d, b).
+    around: [Option<usize>; 4],
+}
+
+impl Quad {
+    fn around(
+        patch: &Patch,
+        adjacency: &Adjacency,
+        f: usize,
+        side: usize,
+        g: usize,
+    ) -> Option<Self> {
+        let t = patch.triangles[f];
+        let (a, b, c) = (t[side], t[(side + 1) % 3], t[(side + 2) % 3]);
+        let u = patch.triangles[g];
+        let sg = (0..3).find(|&k| u[k] == b && u[(k + 1) % 3] == a)?;
+        let d = u[(sg + 2) % 3];
+        (c != d).then(|| Self {
+            a,
+            b,
+            c,
+            d,
+            around: [
+                adjacency.across(f, (side + 1) % 3),
+                adjacency.across(f, (side + 2) % 3),
+                adjacency.across(g, (sg + 1) % 3),
+                adjacency.across(g, (sg + 2) % 3),
+            ],
+        })
+    }
+
+    /// Whether (c, a, d) and (d, b, c) meet each other and the four neighbours at a smaller
+    /// largest normal angle than (a, b, c) and (b, a, d) do, and both have an area.
+    fn flatter_flipped(&self, patch: &Patch) -> bool {
+        let normal = |t: [u32; 3]| {
+            let [p, q, r] = t.map(|v| patch.position(v));
+            (q - p).cross(r - p)
+        };
+        let [bc, ca, ad, db] = self.around.map(|h| h.map(|h| normal(patch.triangles[h])));
+        let worst = |f: Vec3, g: Vec3, pairs: [(Vec3, Option<Vec3>); 4]| {
+            pairs
+                .iter()
+                .filter_map(|&(x, y)| Some(x.angle_between(y?)))
+                .fold(f.angle_between(g), f32::max)
+        };
+        let (f, g) = (
+            normal([self.a, self.b, self.c]),
+            normal([self.b, self.a, self.d]),
+        );
+        let before = worst(f, g, [(f, bc), (f, ca), (g, ad), (g, db)]);
+        let (f, g) = (
+            normal([self.c, self.a, self.d]),
+            normal([self.d, self.b, self.c]),
+        );
+        // No area: a cross product below a millionth of the squared diagonal.
+        let tiny = 1e-6
+            * patch
+                .position(self.c)
+                .distance_squared(patch.position(self.d));
+        if f.length() <= tiny || g.length() <= tiny {
+            return false;
+        }
+        let after = worst(f, g, [(f, ca), (f, ad), (g, db), (g, bc)]);
+        after < before - 1e-3
+    }
 }
 
 /// Splits every patch triangle at its centroid, then relaxes the edges.
@@ -1121,15 +1374,92 @@ fn laplacian_row(positions: &[DVec3], w: u32, faces: &[[u32; 3]]) -> LaplacianRo
 
 /// Largest angle between the normals of two patch triangles that share an edge.
 pub(super) fn max_normal_angle(position: impl Fn(u32) -> Vec3, triangles: &[[u32; 3]]) -> f32 {
+    max_normal_angle_where(position, triangles, |_| true)
+}
+
+/// Largest angle between the normals of two patch triangles that share an edge, neither of
+/// them with a corner below `base` (on the hole's border: a patch's only mesh vertices).
+fn max_normal_angle_inside(
+    position: impl Fn(u32) -> Vec3,
+    triangles: &[[u32; 3]],
+    base: u32,
+) -> f32 {
+    max_normal_angle_where(position, triangles, |t| t.iter().all(|&v| v >= base))
+}
+
+/// Largest angle between the normals of two triangles that share an edge, over the pairs
+/// whose triangles both pass `counts`.
+fn max_normal_angle_where(
+    position: impl Fn(u32) -> Vec3,
+    triangles: &[[u32; 3]],
+    counts: impl Fn(&[u32; 3]) -> bool,
+) -> f32 {
     let normal = |t: &[u32; 3]| {
         let [a, b, c] = t.map(&position);
         (b - a).cross(c - a).normalize_or_zero()
     };
     interior_edges(&sorted_sides(triangles))
+        .filter(|&(_, [f, g])| counts(&triangles[f]) && counts(&triangles[g]))
         .map(|(_, [f, g])| {
             normal(&triangles[f])
                 .angle_between(normal(&triangles[g]))
                 .to_degrees()
         })
         .fold(0.0, f32::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every way of splitting a triangle's sides keeps its area and orientation (the pieces'
+    /// area vectors add up to the whole's) and uses each half side exactly once.
+    #[test]
+    fn split_sides_tiles_the_triangle_in_its_orientation() {
+        let corners = [
+            Vec3::ZERO,
+            Vec3::new(4.0, 0.0, 1.0),
+            Vec3::new(1.0, 3.0, 0.0),
+        ];
+        let t = [0u32, 1, 2];
+        let area_vector = |t: &[u32; 3], p: &[Vec3]| {
+            let [a, b, c] = t.map(|v| p[v as usize]);
+            (b - a).cross(c - a)
+        };
+        for mask in 0..8u32 {
+            let mut positions = corners.to_vec();
+            let m: [Option<u32>; 3] = std::array::from_fn(|k| {
+                (mask >> k & 1 == 1).then(|| {
+                    positions.push((corners[k] + corners[(k + 1) % 3]) / 2.0);
+                    positions.len() as u32 - 1
+                })
+            });
+            let pieces = split_sides(t, m);
+            assert_eq!(pieces.len(), 1 + mask.count_ones() as usize, "mask {mask}");
+            let total: Vec3 = pieces.iter().map(|p| area_vector(p, &positions)).sum();
+            let whole = area_vector(&t, &positions);
+            assert!(
+                (total - whole).length() < 1e-5,
+                "mask {mask}: {total} != {whole}"
+            );
+            for piece in &pieces {
+                let own = area_vector(piece, &positions);
+                assert!(
+                    own.dot(whole) > 0.0,
+                    "mask {mask}: {piece:?} is turned over"
+                );
+            }
+            // The triangle's border, its split sides as two halves, is walked once each way
+            // round: every directed border side appears once, and no inner side is unpaired.
+            let sides: Vec<[u32; 2]> = pieces
+                .iter()
+                .flat_map(|p| (0..3).map(move |k| [p[k], p[(k + 1) % 3]]))
+                .collect();
+            let unpaired = sides
+                .iter()
+                .filter(|[a, b]| !sides.contains(&[*b, *a]))
+                .count();
+            assert_eq!(unpaired, 3 + mask.count_ones() as usize, "mask {mask}");
+        }
+    }
 }

@@ -288,13 +288,22 @@ pub struct HoleReport {
     pub triangles_added: usize,
     /// Largest angle, in degrees, between the normals of two neighbouring patch triangles.
     pub max_patch_normal_angle_degrees: f32,
-    /// Patches that still fold after the membrane fallback: neighbouring normals more than
-    /// 30 degrees apart, and farther apart than those of the mesh's triangles at the hole's
-    /// border (a small hole in an ear's rim is as sharp as the rim). This is where the
-    /// surface around a hole turns back on itself, as a mesh's lining behind an eyelid or a
-    /// lip does, and the border doubles back at its corners. A scan that stops at the
-    /// eyelid and lip rims has none.
+    /// Patches that still fold after the membrane fallback and the rim's repair:
+    /// neighbouring normals more than 30 degrees apart, and farther apart than those of the
+    /// mesh's triangles at the hole's border (a small hole in an ear's rim is as sharp as the
+    /// rim). On scans this is at the patch's rim, where the border is jagged (57 of 1,806
+    /// patches on 12 of bench/accuracy's synthetic scans, none on james); on a mesh whose
+    /// surface turns back on itself around a hole, as a lining behind an eyelid or a lip
+    /// does, inside the patch too.
     pub folded: usize,
+    /// The largest angle between neighbouring normals inside the patches' rims: between
+    /// two patch triangles neither of which has a vertex on the hole's border. A rim
+    /// triangle's shape is partly the border's (a jagged or needle-sharp border makes any
+    /// patch sharp there); inside the rim the shape is the fairing's alone.
+    pub max_patch_inside_normal_angle_degrees: f32,
+    /// Patches that fold inside their rims (the same test as `folded`, over the triangles
+    /// that do not touch the border).
+    pub folded_inside: usize,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]

@@ -1031,7 +1031,8 @@ fn a_hole_in_a_sphere_is_refilled_on_the_sphere() {
 fn openings_whose_surface_turns_back_are_filled_and_reported_as_folded() {
     // The ICT head's eye and mouth openings end in linings that roll in behind the lids and
     // lips; their borders double back at the corners, where any patch folds. The holes are
-    // still closed (one boundary loop, manifold), and the report says which patches fold.
+    // still closed (one boundary loop, manifold), and the report says which patches fold:
+    // at their rims, where the border's corners are, not inside them.
     let Some(scan) = ict_head_with_linings() else {
         return;
     };
@@ -1042,6 +1043,11 @@ fn openings_whose_surface_turns_back_are_filled_and_reported_as_folded() {
     assert!(holes.folded >= 1, "{holes:?}");
     assert!(holes.folded < holes.filled, "{holes:?}");
     assert!(holes.max_patch_normal_angle_degrees > 30.0, "{holes:?}");
+    assert_eq!(holes.folded_inside, 0, "{holes:?}");
+    assert!(
+        holes.max_patch_inside_normal_angle_degrees > 0.0,
+        "{holes:?}"
+    );
 }
 
 #[test]
@@ -1128,6 +1134,7 @@ fn every_defect_at_once_on_the_ict_head() {
     assert_manifold_single(&outcome.cleaned);
     assert!(loops_before > 1);
     assert_eq!(report.output_boundary_loops, 1, "{:?}", report.holes);
+    assert_eq!(report.holes.folded_inside, 0, "{:?}", report.holes);
 }
 
 #[test]
@@ -1149,6 +1156,8 @@ fn james_cleans_to_one_manifold_component() {
         "{}",
         cleaned.report.faces_removed_percent
     );
+    // None of its 18 holes' patches folds, at the rim or inside it.
+    assert_eq!(cleaned.report.holes.folded, 0, "{:?}", cleaned.report.holes);
 }
 
 /// Two half-discs of `n` triangles each around vertex 0, meeting only there (a bowtie), the
