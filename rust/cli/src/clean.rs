@@ -41,7 +41,11 @@ fn human_report(input: &Path, output: &Path, r: &CleanupReport) -> String {
     ));
     if h.folded > 0 {
         out.push_str(&format!(
-            "    {} patch(es) fold at their rims, where the border is jagged or the surface turns back on itself (neighbouring normals up to {:.0} degrees apart; inside the rims up to {:.0})\n",
+            concat!(
+                "    {} patch(es) fold at their rims, where the border is jagged or the surface",
+                " turns back on itself (neighbouring normals up to {:.0} degrees apart; inside",
+                " the rims up to {:.0})\n"
+            ),
             h.folded, h.max_patch_normal_angle_degrees, h.max_patch_inside_normal_angle_degrees
         ));
     }

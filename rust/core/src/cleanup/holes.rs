@@ -18,10 +18,11 @@
 //!    it is then faired as a membrane (Laplace equation, border fixed) instead. The sparse
 //!    systems, written in their symmetric positive definite form, are solved by faer's
 //!    Cholesky factorisation;
-//! 4. unfold the rim: a patch that still folds does so at its rim, next to the border (on
-//!    bench/accuracy's synthetic scans, none folds inside it). Its edges between two border
-//!    vertices get a vertex in the middle, and edges whose quad is flatter the other way are
-//!    flipped, each faired again and kept only where the patch comes out flatter.
+//! 4. unfold the rim: on a scan, a patch that still folds does so at its rim, next to the
+//!    border (on bench/accuracy's synthetic scans, none folds inside it). Its edges between
+//!    two border vertices get a vertex in the middle, faired with the rest, and edges whose
+//!    quad is flatter the other way are flipped, each kept only where the patch comes out
+//!    flatter.
 //!
 //! New vertices get UVs interpolated from the border: each is a centroid of three earlier
 //! vertices, and gets the mean of their UVs.
@@ -414,8 +415,9 @@ fn fill(
 }
 
 /// Where a faired patch still folds only at its rim (inside it, on bench/accuracy's
-/// synthetic scans, none does; the ICT head's linings do): rim triangles with all three corners on the border, which
-/// the fairing cannot move, and rim edges that join the border at the wrong vertex. Two
+/// synthetic scans, none does; around the ICT head's linings some do, and are left as they
+/// are): rim triangles with all three corners on the border, which the fairing cannot move,
+/// and rim edges that join the border at the wrong vertex. Two
 /// repairs are tried in turn, each kept only if the patch comes out flatter: a vertex in the
 /// middle of every edge between two border vertices, faired with the rest; then flips of the
 /// edges whose quad is flatter the other way. On 12 synthetic scans, folded patches 90 -> 57
