@@ -20,8 +20,8 @@
 //!    Cholesky factorisation;
 //! 4. unfold the rim: on a scan, a patch that still folds does so at its rim, next to the
 //!    border (on bench/accuracy's synthetic scans, none folds inside it). Its edges between
-//!    two border vertices get a vertex in the middle, faired with the rest, and edges whose
-//!    quad is flatter the other way are flipped, each kept only where the patch comes out
+//!    two border vertices get a vertex in the middle, and edges whose quad is flatter the
+//!    other way are flipped, each faired again and kept only where the patch comes out
 //!    flatter.
 //!
 //! New vertices get UVs interpolated from the border: each is a centroid of three earlier
@@ -417,13 +417,14 @@ fn fill(
 /// Where a faired patch still folds only at its rim (inside it, on bench/accuracy's
 /// synthetic scans, none does; around the ICT head's linings some do, and are left as they
 /// are): rim triangles with all three corners on the border, which the fairing cannot move,
-/// and rim edges that join the border at the wrong vertex. Two
-/// repairs are tried in turn, each kept only if the patch comes out flatter: a vertex in the
-/// middle of every edge between two border vertices, faired with the rest; then flips of the
-/// edges whose quad is flatter the other way. On 12 synthetic scans, folded patches 90 -> 57
-/// of 1,806 (the middle vertices alone: 73). Fairing again after the flips folded no fewer
-/// and made the cleanup benchmark 15% slower.
+/// and rim edges that join the border at the wrong vertex. Two repairs are tried in turn,
+/// each faired again and kept only if the patch comes out flatter: a vertex in the middle of
+/// every edge between two border vertices; then, for a few rounds, flips of the edges whose
+/// quad is flatter the other way. On 12 synthetic scans, folded patches 90 -> 57 of 1,806
+/// (the middle vertices alone: 73; the flips without fairing again: 60, one of them folded
+/// inside its rim).
 fn unfold_rim(work: &Work, context: &Context, ring: &[u32], patch: &mut Patch) {
+    const FLIP_ROUNDS: usize = 3;
     let mut flattest = patch.max_normal_angle();
     let before = patch.shape();
     if split_border_chords(patch)
@@ -434,9 +435,18 @@ fn unfold_rim(work: &Work, context: &Context, ring: &[u32], patch: &mut Patch) {
     } else {
         patch.restore(before);
     }
-    let before = patch.triangles.clone();
-    if flip_toward_flatter(context, patch) && patch.max_normal_angle() >= flattest {
-        patch.triangles = before;
+    for _ in 0..FLIP_ROUNDS {
+        let before = patch.shape();
+        if !flip_toward_flatter(context, patch) {
+            break;
+        }
+        let faired = patch.added.is_empty() || fair_flattest(work, context, ring, patch).is_ok();
+        let angle = patch.max_normal_angle();
+        if !faired || angle >= flattest {
+            patch.restore(before);
+            break;
+        }
+        flattest = angle;
     }
 }
 
