@@ -1423,6 +1423,61 @@ fn max_normal_angle_where(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mesh::Mesh;
+
+    /// A long quad a-b-c-d, its corners c and d raised: split along the long diagonal a-b
+    /// its halves meet at 22.6 degrees, along the short one c-d at 11.4. With `mesh_edge`,
+    /// the mesh around it already has the edge c-d (a triangle c-d-e).
+    fn quad_patch(mesh_edge: bool) -> (Work, Vec<[u32; 3]>) {
+        let positions = vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(4.0, 0.0, 0.0),
+            Vec3::new(2.0, 1.0, 0.2),
+            Vec3::new(2.0, -1.0, 0.2),
+            Vec3::new(9.0, 0.0, 0.0),
+        ];
+        let triangles = if mesh_edge { [2, 3, 4] } else { [1, 4, 2] };
+        let mesh = Mesh::from_triangles(positions, &[triangles]).expect("a valid mesh");
+        (Work::from_mesh(&mesh), vec![[0, 1, 2], [1, 0, 3]])
+    }
+
+    fn flipped(mesh_edge: bool) -> (bool, f32, f32, Vec<[u32; 3]>) {
+        let (mut work, triangles) = quad_patch(mesh_edge);
+        let topology = work.take_topology();
+        let context = Context::new(&work, topology);
+        let mut patch = Patch {
+            mesh: &work.positions,
+            base: work.positions.len() as u32,
+            added: Vec::new(),
+            triangles,
+            context: &context,
+            added_scale: Vec::new(),
+            added_uv: Vec::new(),
+        };
+        let before = patch.max_normal_angle();
+        let any = flip_toward_flatter(&context, &mut patch);
+        (any, before, patch.max_normal_angle(), patch.triangles)
+    }
+
+    #[test]
+    fn an_edge_is_flipped_where_its_quad_is_flatter_the_other_way() {
+        let (any, before, after, triangles) = flipped(false);
+        assert!(any);
+        assert!(
+            (before - 22.6).abs() < 0.1 && (after - 11.4).abs() < 0.1,
+            "{before} -> {after}"
+        );
+        let has = |a: u32, b: u32| triangles.iter().any(|t| t.contains(&a) && t.contains(&b));
+        assert!(has(2, 3) && !has(0, 1), "{triangles:?}");
+    }
+
+    #[test]
+    fn a_flip_that_would_repeat_a_mesh_edge_is_refused() {
+        let (any, before, after, triangles) = flipped(true);
+        assert!(!any);
+        assert_eq!(before, after);
+        assert_eq!(triangles, vec![[0, 1, 2], [1, 0, 3]]);
+    }
 
     /// Every way of splitting a triangle's sides keeps its area and orientation (the pieces'
     /// area vectors add up to the whole's) and uses each half side exactly once.
