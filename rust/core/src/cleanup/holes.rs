@@ -405,14 +405,24 @@ fn fill(
                 patch.forget_added_vertices();
             }
         }
-        if patch.max_normal_angle() > FOLD_DEGREES
-            && patch.max_inside_normal_angle() <= FOLD_DEGREES
-        {
-            unfold_rim(work, context, &ring, &mut patch);
-        }
     }
-    Ok(patch.finish(surrounding_normal_angle(work, context, &ring)))
+    let surrounding = surrounding_normal_angle(work, context, &ring);
+    if options.fair_holes
+        && patch.max_normal_angle() > FOLD_DEGREES
+        && patch.max_inside_normal_angle() <= FOLD_DEGREES
+        && surrounding < TURNED_BACK_DEGREES
+    {
+        unfold_rim(work, context, &ring, &mut patch);
+    }
+    Ok(patch.finish(surrounding))
 }
+
+/// Where the mesh's own triangles at a hole's border meet at more than this (degrees), the
+/// surface around the hole turns back on itself, as the ICT head's linings behind the eyelids
+/// and lips do (108-109 degrees): a patch folds there whatever its rim, and repairing the rim
+/// only made it different, and different again when the input was rounded anew
+/// (tests/stability_ict.rs: the nose tip found 0.86% of the head's radius away).
+const TURNED_BACK_DEGREES: f32 = 90.0;
 
 /// Where a faired patch still folds only at its rim (inside it, on bench/accuracy's
 /// synthetic scans, none does; around the ICT head's linings some do, and are left as they
@@ -420,9 +430,9 @@ fn fill(
 /// and rim edges that join the border at the wrong vertex. Two repairs are tried in turn,
 /// each faired again and kept only if the patch comes out flatter: a vertex in the middle of
 /// every edge between two border vertices; then, for a few rounds, flips of the edges whose
-/// quad is flatter the other way. On 12 synthetic scans, folded patches 90 -> 57 of 1,806
+/// quad is flatter the other way. On 12 synthetic scans, folded patches 90 -> 59 of 1,806
 /// (the middle vertices alone: 73; the flips without fairing again: 60, one of them folded
-/// inside its rim).
+/// inside its rim; also where the surface turns back: 57).
 fn unfold_rim(work: &Work, context: &Context, ring: &[u32], patch: &mut Patch) {
     const FLIP_ROUNDS: usize = 3;
     let mut flattest = patch.max_normal_angle();

@@ -291,7 +291,7 @@ pub struct HoleReport {
     /// Patches that still fold after the membrane fallback and the rim's repair:
     /// neighbouring normals more than 30 degrees apart, and farther apart than those of the
     /// mesh's triangles at the hole's border (a small hole in an ear's rim is as sharp as the
-    /// rim). On scans this is at the patch's rim, where the border is jagged (57 of 1,806
+    /// rim). On scans this is at the patch's rim, where the border is jagged (59 of 1,806
     /// patches on 12 of bench/accuracy's synthetic scans, none on james); on a mesh whose
     /// surface turns back on itself around a hole, as a lining behind an eyelid or a lip
     /// does, inside the patch too.
