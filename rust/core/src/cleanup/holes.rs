@@ -22,7 +22,8 @@
 //!    border (on bench/accuracy's synthetic scans, none folds inside it). Its edges between
 //!    two border vertices get a vertex in the middle, and edges whose quad is flatter the
 //!    other way are flipped, each faired again and kept only where the patch comes out
-//!    flatter.
+//!    flatter. Where the surface around the hole turns back on itself (a lining behind an
+//!    eyelid), a patch folds whatever its rim, and the repair is not tried.
 //!
 //! New vertices get UVs interpolated from the border: each is a centroid of three earlier
 //! vertices, and gets the mean of their UVs.

@@ -288,7 +288,8 @@ pub struct HoleReport {
     pub triangles_added: usize,
     /// Largest angle, in degrees, between the normals of two neighbouring patch triangles.
     pub max_patch_normal_angle_degrees: f32,
-    /// Patches that still fold after the membrane fallback and the rim's repair:
+    /// Patches that still fold after the membrane fallback and the rim's repair (see
+    /// `holes`):
     /// neighbouring normals more than 30 degrees apart, and farther apart than those of the
     /// mesh's triangles at the hole's border (a small hole in an ear's rim is as sharp as the
     /// rim). On scans this is at the patch's rim, where the border is jagged (59 of 1,806
