@@ -438,13 +438,10 @@ fn unfold_rim(work: &Work, context: &Context, ring: &[u32], patch: &mut Patch) {
     const FLIP_ROUNDS: usize = 3;
     let mut flattest = patch.max_normal_angle();
     let before = patch.shape();
-    if split_border_chords(patch)
-        && fair_flattest(work, context, ring, patch).is_ok()
-        && patch.max_normal_angle() < flattest
-    {
-        flattest = patch.max_normal_angle();
-    } else {
-        patch.restore(before);
+    let split = split_border_chords(patch) && fair_flattest(work, context, ring, patch).is_ok();
+    match split.then(|| patch.max_normal_angle()) {
+        Some(angle) if angle < flattest => flattest = angle,
+        _ => patch.restore(before),
     }
     for _ in 0..FLIP_ROUNDS {
         let before = patch.shape();
@@ -861,7 +858,7 @@ fn flip_toward_flatter(context: &Context, patch: &mut Patch) -> bool {
     const SWEEPS: usize = 10;
     let sides = sorted_sides(&patch.triangles);
     let mut adjacency = Adjacency::new(&patch.triangles, &sides);
-    let mut present: HashSet<[u32; 2]> = sides.iter().map(|&(edge, _)| edge).collect();
+    let mut edges = PatchEdges::new(&sides);
     let mut flipped_any = false;
     for _ in 0..SWEEPS {
         let mut flipped = false;
@@ -873,13 +870,11 @@ fn flip_toward_flatter(context: &Context, patch: &mut Patch) -> bool {
                 let Some(quad) = Quad::around(patch, &adjacency, f, side, g) else {
                     continue;
                 };
-                let new_edge = edge_key(quad.c, quad.d);
-                if present.contains(&new_edge) || context.has_edge(quad.c, quad.d) {
-                    continue;
-                }
-                if quad.flatter_flipped(patch) && adjacency.flip(&mut patch.triangles, f, side, g) {
-                    present.remove(&edge_key(quad.a, quad.b));
-                    present.insert(new_edge);
+                if edges.may_make(context, quad.c, quad.d)
+                    && quad.flatter_flipped(patch)
+                    && adjacency.flip(&mut patch.triangles, f, side, g)
+                {
+                    edges.flipped([quad.a, quad.b], [quad.c, quad.d]);
                     flipped = true;
                 }
             }
@@ -992,10 +987,7 @@ fn split_every_triangle(context: &Context, patch: &mut Patch) {
 fn relax(context: &Context, patch: &mut Patch) {
     let sides = sorted_sides(&patch.triangles);
     let mut adjacency = Adjacency::new(&patch.triangles, &sides);
-    // Edges made and unmade by the flips, over the ones the patch started with.
-    let mut present: Vec<[u32; 2]> = sides.iter().map(|&(e, _)| e).collect();
-    present.dedup();
-    let (mut made, mut unmade) = (HashSet::new(), HashSet::new());
+    let mut edges = PatchEdges::new(&sides);
     // Sides to look at, as (triangle, side): a stack, every interior edge in key order
     // first, then the sides around each flip, looked at before the rest.
     let mut pending: Vec<(usize, usize)> = interior_edges(&sides)
@@ -1026,24 +1018,52 @@ fn relax(context: &Context, patch: &mut Patch) {
         if angle(c) + angle(d) <= std::f32::consts::PI + 1e-4 {
             continue;
         }
-        let new_edge = edge_key(c, d);
-        if made.contains(&new_edge)
-            || (!unmade.contains(&new_edge) && present.binary_search(&new_edge).is_ok())
-            || context.has_edge(c, d)
-        {
-            continue;
-        }
-        if !adjacency.flip(&mut patch.triangles, f, side, g) {
+        if !edges.may_make(context, c, d) || !adjacency.flip(&mut patch.triangles, f, side, g) {
             continue;
         }
         budget -= 1;
-        let old_edge = edge_key(a, b);
-        made.remove(&old_edge);
-        unmade.insert(old_edge);
-        unmade.remove(&new_edge);
-        made.insert(new_edge);
+        edges.flipped([a, b], [c, d]);
         // The quad's four outer sides may no longer be Delaunay.
         pending.extend([(f, 0), (f, 1), (g, 0), (g, 1)]);
+    }
+}
+
+/// The patch's edges while flips change them: the ones it started with, and those the flips
+/// made and unmade since, so that a flip never makes an edge the patch (or, between two border
+/// vertices, the mesh) already has.
+struct PatchEdges {
+    /// Sorted, from `sorted_sides`.
+    present: Vec<[u32; 2]>,
+    made: HashSet<[u32; 2]>,
+    unmade: HashSet<[u32; 2]>,
+}
+
+impl PatchEdges {
+    fn new(sides: &[([u32; 2], usize)]) -> Self {
+        let mut present: Vec<[u32; 2]> = sides.iter().map(|&(e, _)| e).collect();
+        present.dedup();
+        Self {
+            present,
+            made: HashSet::new(),
+            unmade: HashSet::new(),
+        }
+    }
+
+    /// Whether a flip may make the edge (c, d).
+    fn may_make(&self, context: &Context, c: u32, d: u32) -> bool {
+        let edge = edge_key(c, d);
+        let exists = self.made.contains(&edge)
+            || (!self.unmade.contains(&edge) && self.present.binary_search(&edge).is_ok());
+        !exists && !context.has_edge(c, d)
+    }
+
+    /// A flip replaced the edge `old` by `new`.
+    fn flipped(&mut self, [a, b]: [u32; 2], [c, d]: [u32; 2]) {
+        let (old, new) = (edge_key(a, b), edge_key(c, d));
+        self.made.remove(&old);
+        self.unmade.insert(old);
+        self.unmade.remove(&new);
+        self.made.insert(new);
     }
 }
 
