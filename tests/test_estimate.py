@@ -83,6 +83,20 @@ def test_progress_hears_every_stage_and_arrays_work_as_input(james: fidmark.Mesh
     assert len(found.markers) == 58
 
 
+def test_the_surface_fit_moves_markers_between_the_fiducials_only(
+    james: fidmark.Mesh, james_estimate: fidmark.Estimate
+) -> None:
+    alone = fidmark.estimate(james, markers="ibug68", surface_fit=False)
+    # The fiducials are found before the fit and do not depend on it.
+    assert np.array_equal(alone.fiducials.positions, james_estimate.fiducials.positions)
+    shift = np.linalg.norm(alone.markers.positions - james_estimate.markers.positions, axis=1)
+    moved = dict(zip(alone.markers.names, shift))
+    # The jaw line (0-16), far from every fiducial, follows the scan's surface: millimetres.
+    assert np.median([moved[f"ibug_{i:02d}"] for i in range(17)]) > 1.0
+    # The nose tip and the subnasale sit on their fiducials either way.
+    assert moved["ibug_30"] < 0.5 and moved["ibug_33"] < 0.5
+
+
 def test_an_edited_template_moves_the_estimate(james: fidmark.Mesh, tmp_path: Path) -> None:
     template = fidmark.Template.builtin()
     ibug = next(s for s in template.marker_sets if s["name"] == "ibug68")

@@ -53,11 +53,13 @@ class Outcome:
     details: dict = field(default_factory=dict)
 
 
-def measure(scan: Scan) -> Outcome:
+def measure(scan: Scan, surface_fit: bool = True) -> Outcome:
     """Runs estimate on the scan and scores its ibug68 markers against the truth."""
     start = time.perf_counter()
     try:
-        result = fidmark.estimate(scan.positions, scan.triangles, markers="ibug68")
+        result = fidmark.estimate(
+            scan.positions, scan.triangles, markers="ibug68", surface_fit=surface_fit
+        )
     except fidmark.FidmarkError as error:
         return Outcome(scan.name, time.perf_counter() - start, failure=str(error))
     seconds = time.perf_counter() - start
@@ -72,13 +74,13 @@ def ibug_positions(markers) -> np.ndarray:
     return np.asarray(markers.positions, dtype=np.float64)[order]
 
 
-def synthetic_outcomes(actors: int, expressions: int, seed: int) -> list[Outcome]:
+def synthetic_outcomes(actors: int, expressions: int, seed: int, surface_fit: bool) -> list[Outcome]:
     kit = synth.FaceKit.load()
     outcomes = []
     for actor in range(actors):
         for expression in list(synth.EXPRESSIONS)[:expressions]:
             scan = synth.make_scan(kit, seed, actor, expression)
-            outcome = measure(scan)
+            outcome = measure(scan, surface_fit)
             outcome.details = {
                 "unit": scan.details["unit"],
                 "side_view_degrees": scan.details["side_view_degrees"],
@@ -220,6 +222,10 @@ def parse_arguments() -> argparse.Namespace:
     parser.add_argument("--quick", action="store_true", help="3 identities x 1 expression, and james (CI)")
     parser.add_argument("--per-point", action="store_true", help="also print the 68-row per-point table")
     parser.add_argument("--json", type=Path, help="write the whole report here")
+    parser.add_argument(
+        "--no-surface-fit", action="store_true",
+        help="place markers by the fiducials' warp alone (the estimate before its surface fit)",
+    )
     args = parser.parse_args()
     if args.quick:
         args.actors, args.expressions = 3, 1
@@ -235,10 +241,10 @@ def main() -> int:
         print(f"ICT FaceKit data not found at {synth.ICT}", file=sys.stderr)
         return 2
     print(f"synthetic: {args.actors} identities x {args.expressions} expressions, seed {args.seed}", file=sys.stderr)
-    synthetic = synthetic_outcomes(args.actors, args.expressions, args.seed)
+    synthetic = synthetic_outcomes(args.actors, args.expressions, args.seed, not args.no_surface_fit)
     sets = {"synthetic": summarize(synthetic, WELL_DEFINED, BARS["synthetic"])}
     if (james.JAMES / "james.obj").exists():
-        outcome = measure(james.load_scan())
+        outcome = measure(james.load_scan(), not args.no_surface_fit)
         progress(outcome, JAMES_POINTS)
         sets["james"] = summarize([outcome], JAMES_POINTS, BARS["james"])
     else:
@@ -250,7 +256,10 @@ def main() -> int:
         print_per_point(sets)
     if args.json:
         expressions = list(synth.EXPRESSIONS)[: args.expressions]
-        settings = {"actors": args.actors, "expressions": expressions, "seed": args.seed}
+        settings = {
+            "actors": args.actors, "expressions": expressions, "seed": args.seed,
+            "surface_fit": not args.no_surface_fit,
+        }
         report = {"fidmark": fidmark.__version__, "settings": settings, "sets": sets}
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(report, indent=1))

@@ -33,6 +33,10 @@ def main() -> int:
     parser.add_argument("--scans", type=int, default=3, help="synthetic actors (default 3)")
     parser.add_argument("--runs", type=int, default=5, help="timed calls per scan (default 5)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--no-surface-fit", action="store_true",
+        help="markers by the fiducials' warp alone (the estimate before its surface fit)",
+    )
     args = parser.parse_args()
 
     kit = synth.FaceKit.load()
@@ -42,10 +46,11 @@ def main() -> int:
     for actor in range(args.scans):
         scan = synth.make_scan(kit, args.seed, actor, "mild_smile", scanner=DENSE)
         vertex_counts.append(len(scan.positions))
-        fidmark.estimate(scan.positions, scan.triangles, markers="mocap")  # warm-up
+        options = {"markers": "mocap", "surface_fit": not args.no_surface_fit}
+        fidmark.estimate(scan.positions, scan.triangles, **options)  # warm-up
         for _ in range(args.runs):
             started = time.perf_counter()
-            result = fidmark.estimate(scan.positions, scan.triangles, markers="mocap")
+            result = fidmark.estimate(scan.positions, scan.triangles, **options)
             totals.append(1e3 * (time.perf_counter() - started))
             for stage in STAGES:
                 stages[stage].append(result.timings_ms[stage])

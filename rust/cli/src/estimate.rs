@@ -14,6 +14,7 @@ pub struct Request<'a> {
     pub json: Option<&'a Path>,
     pub csv: Option<&'a Path>,
     pub clean: bool,
+    pub surface_fit: bool,
 }
 
 pub fn run(request: &Request) -> Result<(), String> {
@@ -25,6 +26,7 @@ pub fn run(request: &Request) -> Result<(), String> {
     let options = EstimateOptions {
         markers: request.markers.to_owned(),
         clean: request.clean,
+        surface_fit: request.surface_fit,
         ..Default::default()
     };
     let found = estimate(&mesh, &template, &options, &mut |stage| {

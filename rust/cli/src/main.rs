@@ -83,6 +83,10 @@ enum Command {
         /// Skip the cleanup (for meshes known to be one clean manifold piece).
         #[arg(long)]
         no_clean: bool,
+        /// Place markers by the fiducials' warp alone, without fitting the warped template
+        /// to the scan's surface between them (the paper's method).
+        #[arg(long)]
+        no_surface_fit: bool,
     },
     /// The neutral template: list its fiducials and marker sets.
     Template {
@@ -134,6 +138,7 @@ fn main() -> ExitCode {
             json,
             csv,
             no_clean,
+            no_surface_fit,
         } => estimate::run(&estimate::Request {
             scan: &scan,
             template: template.as_deref(),
@@ -141,6 +146,7 @@ fn main() -> ExitCode {
             json: json.as_deref(),
             csv: csv.as_deref(),
             clean: !no_clean,
+            surface_fit: !no_surface_fit,
         }),
         Command::Template {
             action: TemplateAction::Show { file, json },

@@ -64,6 +64,25 @@ fn estimate_writes_json_and_csv_for_a_face() {
 }
 
 #[test]
+fn estimate_without_the_surface_fit_moves_markers_but_not_fiducials() {
+    let Some(path) = ict_neutral() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let report = |name: &str, extra: &[&str]| -> serde_json::Value {
+        let out = dir.path().join(name);
+        let mut args = vec!["estimate", path.to_str().unwrap(), "--markers", "ibug68"];
+        args.extend_from_slice(&["--json", out.to_str().unwrap()]);
+        args.extend_from_slice(extra);
+        let (ok, _, stderr) = fidmark(&args);
+        assert!(ok, "{stderr}");
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap()
+    };
+    let fitted = report("fitted.json", &[]);
+    let alone = report("alone.json", &["--no-surface-fit"]);
+    assert_eq!(fitted["fiducials"], alone["fiducials"]);
+    assert_ne!(fitted["markers"], alone["markers"]);
+}
+
+#[test]
 fn estimate_refuses_what_is_not_a_face_and_unknown_marker_sets() {
     let dir = tempfile::tempdir().unwrap();
     // A closed box of 6 x 6 x 6 cells per side, well above the alignment's minimum size.

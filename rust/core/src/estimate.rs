@@ -30,6 +30,10 @@ pub struct EstimateOptions {
     pub clean: bool,
     pub cleanup: CleanupOptions,
     pub align: AlignParams,
+    /// Fit the warped template to the scan's surface between the fiducials
+    /// (`transfer::surface_fit`); off, markers follow the fiducials' warp alone, as in the
+    /// paper.
+    pub surface_fit: bool,
 }
 
 impl Default for EstimateOptions {
@@ -39,6 +43,7 @@ impl Default for EstimateOptions {
             clean: true,
             cleanup: CleanupOptions::default(),
             align: AlignParams::default(),
+            surface_fit: true,
         }
     }
 }
@@ -225,8 +230,11 @@ pub fn estimate(
     timings.fiducials = lap();
 
     progress("markers");
-    let map = transfer::fit(template, &found).ok_or_else(|| EstimateError::NotAFace {
-        reason: "the fiducial points found do not fit the template's".into(),
+    let region = options.surface_fit.then(|| face_region(template));
+    let map = transfer::fit(&aligned, template, &found, region.as_deref()).ok_or_else(|| {
+        EstimateError::NotAFace {
+            reason: "the fiducial points found do not fit the template's".into(),
+        }
     })?;
     let placed = transfer::place_markers(&aligned, template, set, &found, &map);
     let scan_side = ScanSide::new(&cleaned, scan);

@@ -243,10 +243,14 @@ fn template_of(py: Python<'_>, template: Option<&Bound<'_, PyAny>>) -> PyResult<
 /// `template`: None (the built-in one), a `fidmark.Template` or a template file path.
 /// `markers`: the template's marker set ("mocap", "ibug68", or one an artist saved).
 /// `clean`: run the cleanup first (keep True for raw scans).
+/// `surface_fit`: fit the warped template to the scan's surface between the fiducials (keep
+/// True; False places markers by the fiducials' warp alone, as the paper does).
 /// `progress`: optional callable(stage: str, fraction: float), called as each stage starts.
 /// Raises `EstimateError` when the scan does not look like a face or cannot be aligned.
 #[pyfunction]
-#[pyo3(signature = (scan, faces=None, *, template=None, markers="mocap", clean=true, progress=None))]
+#[pyo3(signature = (scan, faces=None, *, template=None, markers="mocap", clean=true, surface_fit=true, progress=None))]
+// Each argument is one of the Python signature's keywords.
+#[allow(clippy::too_many_arguments)]
 pub fn estimate(
     py: Python<'_>,
     scan: &Bound<'_, PyAny>,
@@ -254,6 +258,7 @@ pub fn estimate(
     template: Option<&Bound<'_, PyAny>>,
     markers: &str,
     clean: bool,
+    surface_fit: bool,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<PyEstimate> {
     let mesh = scan_mesh(py, scan, faces)?;
@@ -261,6 +266,7 @@ pub fn estimate(
     let options = EstimateOptions {
         markers: markers.to_owned(),
         clean,
+        surface_fit,
         ..Default::default()
     };
     let mut callback_error: Option<PyErr> = None;

@@ -6,9 +6,13 @@
 //! 2. A thin-plate spline warp ([`tps`]) that then brings every template fiducial onto its
 //!    match, lightly regularised ([`WARP_SMOOTHING`]) so that detection noise does not bend
 //!    the template; every marker moves with the template around it.
-//! 3. Projection of each warped marker onto the scan ([`project`]).
+//! 3. The warp fitted again to the scan's surface between the fiducials ([`surface_fit`]),
+//!    so that markers away from every fiducial (brows, jaw line, lip outline) follow the
+//!    actor's face rather than the template's.
+//! 4. Projection of each warped marker onto the scan ([`project`]).
 
 pub mod project;
+pub mod surface_fit;
 pub mod tps;
 
 use glam::Vec3;
@@ -31,16 +35,22 @@ pub struct Placed {
     pub projection: Projection,
 }
 
-/// Template space -> the scan's shape: the similarity, then the warp when there was one.
+/// Template space -> the scan's shape: the similarity, then the fiducials' warp when there
+/// was one, handed over to the surface fit's away from the fiducials when there was one.
 pub struct TemplateToScan {
     similarity: Similarity,
     warp: Option<Warp>,
+    surface: Option<surface_fit::Fitted>,
 }
 
 impl TemplateToScan {
     pub fn apply(&self, p: Vec3) -> Vec3 {
         let moved = self.similarity.apply(p);
-        self.warp.as_ref().map_or(moved, |warp| warp.apply(moved))
+        let by_fiducials = self.warp.as_ref().map_or(moved, |warp| warp.apply(moved));
+        match &self.surface {
+            Some(fitted) => fitted.apply(p, moved, by_fiducials),
+            None => by_fiducials,
+        }
     }
 
     /// Whether the fiducials fixed a warp (at least 4 found, not in one plane), or only the
@@ -80,14 +90,37 @@ pub fn fit_similarity(template: &Template, found: &[Found]) -> Option<Similarity
 /// See [`fit_similarity`].
 const OUTLIER_FACTOR: f32 = 3.0;
 
-/// Fits the map that carries the template's fiducials onto the found ones. None when fewer
-/// than three were found.
-pub fn fit(template: &Template, found: &[Found]) -> Option<TemplateToScan> {
+/// Fits the map that carries the template onto the scan: the similarity and the warp that
+/// bring the template's fiducials onto the found ones, then, given the template vertices to
+/// spread control points over (`surface_region`), the warp fitted to the scan's surface
+/// between them ([`surface_fit`]). None when fewer than three fiducials were found.
+pub fn fit(
+    scan: &AlignedScan,
+    template: &Template,
+    found: &[Found],
+    surface_region: Option<&[u32]>,
+) -> Option<TemplateToScan> {
     let (from, to, weights) = pairs(template, found);
     let similarity = absolute_orientation(&from, &to, Some(&weights)).ok()?;
     let moved: Vec<Vec3> = from.iter().map(|&p| similarity.apply(p)).collect();
     let warp = Warp::fit(&moved, &to, WARP_SMOOTHING).ok();
-    Some(TemplateToScan { similarity, warp })
+    let mut map = TemplateToScan {
+        similarity,
+        warp,
+        surface: None,
+    };
+    let (Some(region), true) = (surface_region, map.is_warped()) else {
+        return Some(map);
+    };
+    let controls =
+        surface_fit::controls(template.mesh.positions(), template.mesh.triangles(), region);
+    let fiducials = surface_fit::FiducialPairs {
+        template: &from,
+        found: &to,
+        smoothing: WARP_SMOOTHING,
+    };
+    map.surface = surface_fit::fit(scan, &map, &fiducials, &controls);
+    Some(map)
 }
 
 /// How far the warp may leave each fiducial short of its match (in the kernel's units,

@@ -28,7 +28,7 @@ const REACH: f32 = 0.015;
 const MAX_PLANE_TILT_DEGREES: f32 = 30.0;
 
 /// The step (metres) used to carry a normal through the warp.
-const NORMAL_STEP: f32 = 0.002;
+pub(super) const NORMAL_STEP: f32 = 0.002;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Projection {

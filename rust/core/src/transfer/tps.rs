@@ -3,6 +3,7 @@
 //! an affine part and one radial term per point.
 
 use faer::Mat;
+use faer::linalg::solvers::PartialPivLu;
 use faer::prelude::*;
 use glam::{DVec3, Vec3};
 
@@ -29,54 +30,7 @@ impl Warp {
     /// The warp carrying `sources[i]` onto `targets[i]`. `smoothing` (>= 0, in the squared
     /// units of the points' distances) trades exactness for smoothness: 0 interpolates.
     pub fn fit(sources: &[Vec3], targets: &[Vec3], smoothing: f64) -> Result<Self, WarpError> {
-        let n = sources.len();
-        if n < 4 || targets.len() != n {
-            return Err(WarpError::TooFewPoints(n.min(targets.len())));
-        }
-        let sources: Vec<DVec3> = sources.iter().map(|p| p.as_dvec3()).collect();
-        if !spans_volume(&sources) {
-            return Err(WarpError::Degenerate);
-        }
-        // [K + s I, P; P^T, 0] [w; a] = [y; 0], with P = [1, x, y, z].
-        let size = n + 4;
-        let affine = |i: usize, j: usize| -> f64 {
-            match j {
-                0 => 1.0,
-                _ => sources[i][j - 1],
-            }
-        };
-        let matrix = Mat::<f64>::from_fn(size, size, |i, j| match (i < n, j < n) {
-            // U(r) = r is conditionally negative definite: the bending energy is -w^T K w, so
-            // smoothing enters the diagonal with a minus sign.
-            (true, true) if i == j => -smoothing,
-            (true, true) => kernel(sources[i].distance(sources[j])),
-            (true, false) => affine(i, j - n),
-            (false, true) => affine(j, i - n),
-            (false, false) => 0.0,
-        });
-        let rhs = Mat::<f64>::from_fn(
-            size,
-            3,
-            |i, k| if i < n { f64::from(targets[i][k]) } else { 0.0 },
-        );
-        let solution = matrix.full_piv_lu().solve(&rhs);
-        let row = |i: usize| DVec3::new(solution[(i, 0)], solution[(i, 1)], solution[(i, 2)]);
-        let warp = Self {
-            radial: (0..n).map(row).collect(),
-            constant: row(n),
-            linear: [row(n + 1), row(n + 2), row(n + 3)],
-            sources,
-        };
-        // Coincident sources make the system singular too; that shows as a failed fit.
-        let fits = targets.iter().zip(&warp.sources).all(|(t, s)| {
-            let error = warp.apply_f64(*s).distance(t.as_dvec3());
-            error.is_finite() && (smoothing > 0.0 || error <= 1e-6 * (1.0 + t.as_dvec3().length()))
-        });
-        if fits {
-            Ok(warp)
-        } else {
-            Err(WarpError::Degenerate)
-        }
+        WarpSystem::new(sources, &vec![smoothing; sources.len()])?.solve(targets)
     }
 
     pub fn apply(&self, p: Vec3) -> Vec3 {
@@ -90,6 +44,92 @@ impl Warp {
             .iter()
             .zip(&self.radial)
             .fold(affine, |sum, (s, w)| sum + *w * kernel(p.distance(*s)))
+    }
+}
+
+/// The linear system of a warp from fixed source points, factored once, so that warps to
+/// many sets of targets cost one solve each.
+pub struct WarpSystem {
+    sources: Vec<DVec3>,
+    smoothing: Vec<f64>,
+    lu: PartialPivLu<f64>,
+}
+
+impl WarpSystem {
+    /// `smoothing[i]` (>= 0, in the squared units of the points' distances) trades pair i's
+    /// exactness for smoothness: 0 interpolates it, and a pair with more smoothing pulls the
+    /// warp less.
+    pub fn new(sources: &[Vec3], smoothing: &[f64]) -> Result<Self, WarpError> {
+        let n = sources.len();
+        if n < 4 || smoothing.len() != n {
+            return Err(WarpError::TooFewPoints(n.min(smoothing.len())));
+        }
+        let sources: Vec<DVec3> = sources.iter().map(|p| p.as_dvec3()).collect();
+        if !spans_volume(&sources) {
+            return Err(WarpError::Degenerate);
+        }
+        // [K + s I, P; P^T, 0] [w; a] = [y; 0], with P = [1, x, y, z].
+        let affine = |i: usize, j: usize| -> f64 {
+            match j {
+                0 => 1.0,
+                _ => sources[i][j - 1],
+            }
+        };
+        let matrix = Mat::<f64>::from_fn(n + 4, n + 4, |i, j| match (i < n, j < n) {
+            // U(r) = r is conditionally negative definite: the bending energy is -w^T K w, so
+            // smoothing enters the diagonal with a minus sign.
+            (true, true) if i == j => -smoothing[i],
+            (true, true) => kernel(sources[i].distance(sources[j])),
+            (true, false) => affine(i, j - n),
+            (false, true) => affine(j, i - n),
+            (false, false) => 0.0,
+        });
+        Ok(Self {
+            lu: matrix.partial_piv_lu(),
+            smoothing: smoothing.to_vec(),
+            sources,
+        })
+    }
+
+    /// The warp carrying each source onto its target (one per source).
+    pub fn solve(&self, targets: &[Vec3]) -> Result<Warp, WarpError> {
+        let n = self.sources.len();
+        if targets.len() != n {
+            return Err(WarpError::TooFewPoints(n.min(targets.len())));
+        }
+        let rhs = Mat::<f64>::from_fn(
+            n + 4,
+            3,
+            |i, k| if i < n { f64::from(targets[i][k]) } else { 0.0 },
+        );
+        let solution = self.lu.solve(&rhs);
+        let row = |i: usize| DVec3::new(solution[(i, 0)], solution[(i, 1)], solution[(i, 2)]);
+        let warp = Warp {
+            radial: (0..n).map(row).collect(),
+            constant: row(n),
+            linear: [row(n + 1), row(n + 2), row(n + 3)],
+            sources: self.sources.clone(),
+        };
+        // Coincident sources make the system singular too; that shows as a failed fit: a
+        // solution that is not finite, or a pair meant to be exact that is not.
+        let finite = warp.radial.iter().all(|w| w.is_finite())
+            && warp.constant.is_finite()
+            && warp.linear.iter().all(|l| l.is_finite());
+        let fits = finite
+            && targets
+                .iter()
+                .zip(&warp.sources)
+                .zip(&self.smoothing)
+                .filter(|(_, smoothing)| **smoothing == 0.0)
+                .all(|((t, s), _)| {
+                    warp.apply_f64(*s).distance(t.as_dvec3())
+                        <= 1e-6 * (1.0 + t.as_dvec3().length())
+                });
+        if fits {
+            Ok(warp)
+        } else {
+            Err(WarpError::Degenerate)
+        }
     }
 }
 
@@ -167,6 +207,23 @@ mod tests {
         let warp = Warp::fit(&sources, &targets, 1.0).unwrap();
         let moved = warp.apply(sources[4]).z - sources[4].z;
         assert!(moved > 0.0 && moved < 0.2, "{moved}");
+    }
+
+    #[test]
+    fn a_factored_system_solves_each_set_of_targets_as_its_own_fit_would() {
+        let sources = corners();
+        let smoothing = [0.0, 0.0, 0.5, 0.0, 0.1, 0.0];
+        let system = WarpSystem::new(&sources, &smoothing).unwrap();
+        for lift in [0.2, -0.4] {
+            let mut targets = sources.clone();
+            targets[4] += Vec3::new(0.1, 0.0, lift);
+            targets[2] += Vec3::new(0.0, lift, 0.0);
+            let warp = system.solve(&targets).unwrap();
+            // Exact where the smoothing is 0, short of the target where it is not.
+            assert!(warp.apply(sources[0]).distance(targets[0]) < 1e-5);
+            assert!(warp.apply(sources[4]).distance(targets[4]) > 1e-3);
+            assert!(warp.apply(sources[4]).distance(targets[4]) < 0.15);
+        }
     }
 
     #[test]

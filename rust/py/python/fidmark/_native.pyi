@@ -198,6 +198,7 @@ def estimate(
     template: Template | str | PathLike[str] | None = None,
     markers: str = "mocap",
     clean: bool = True,
+    surface_fit: bool = True,
     progress: Callable[[str, float], object] | None = None,
 ) -> Estimate: ...
 
