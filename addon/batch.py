@@ -40,6 +40,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--output", choices=OUTPUT_CHOICES, default="both",
                         help="empties, vertex groups or both (default: both)")
     parser.add_argument("--no-clean", action="store_true", help="skip fidmark's scan cleanup")
+    parser.add_argument("--no-surface-fit", action="store_true",
+                        help="place markers by the fiducial points alone, without fitting the "
+                             "template to the scan's surface between them")
     parser.add_argument("--keep-clean-copy", action="store_true",
                         help="also keep the cleaned scan as an object in the .blend")
     parser.add_argument("--marker-size", type=float, default=estimation.Options.marker_size,
@@ -67,6 +70,7 @@ def options_from_args(args: argparse.Namespace) -> estimation.Options:
         marker_set=args.markers,
         output=OUTPUT_CHOICES[args.output],
         clean=not args.no_clean,
+        surface_fit=not args.no_surface_fit,
         keep_clean_copy=args.keep_clean_copy,
         marker_size=args.marker_size,
         falloff_radius=args.falloff,

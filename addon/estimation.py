@@ -24,6 +24,7 @@ class Options:
     marker_set: str = "mocap"
     output: str = "BOTH"          # "EMPTIES", "VERTEX_GROUPS" or "BOTH"
     clean: bool = True
+    surface_fit: bool = True
     keep_clean_copy: bool = False
     marker_size: float = 0.004    # empty display size, metres on the face
     falloff_radius: float = 0.0   # vertex-group falloff, metres on the face; 0: nearest vertex
@@ -36,6 +37,7 @@ class Options:
             marker_set=settings.marker_set,
             output=settings.output,
             clean=settings.clean,
+            surface_fit=settings.surface_fit,
             keep_clean_copy=settings.keep_clean_copy,
             marker_size=settings.marker_size,
             falloff_radius=settings.falloff_radius,
@@ -67,7 +69,8 @@ def estimate_mesh(mesh: fidmark.Mesh, options: Options, progress=None) -> fidmar
     # in Blender it is the artist's setting, refused with the sets there are like other input.
     templates.marker_set(template, options.marker_set)
     return fidmark.estimate(mesh, template=template, markers=options.marker_set,
-                            clean=options.clean, progress=progress)
+                            clean=options.clean, surface_fit=options.surface_fit,
+                            progress=progress)
 
 
 def scan_units_per_metre(estimate: fidmark.Estimate) -> float:

@@ -49,6 +49,13 @@ class FidmarkSettings(bpy.types.PropertyGroup):
                     "(the scan itself is not changed)",
         default=True,
     )
+    surface_fit: BoolProperty(
+        name="Fit to the surface",
+        description="Fit the template to the scan's surface between the fiducial points, so "
+                    "that markers away from them (brows, jaw line, lips) follow the actor's "
+                    "face; off, the fiducials alone place them",
+        default=True,
+    )
     keep_clean_copy: BoolProperty(
         name="Keep cleaned copy",
         description="Add the cleaned scan as a new object next to the markers",

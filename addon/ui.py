@@ -25,6 +25,7 @@ class FIDMARK_PT_markers(bpy.types.Panel):
         layout.prop(settings, "marker_set")
         layout.prop(settings, "output")
         layout.prop(settings, "clean")
+        layout.prop(settings, "surface_fit")
         layout.prop(settings, "keep_clean_copy")
         layout.prop(settings, "marker_size")
         row = layout.row()

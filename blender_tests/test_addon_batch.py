@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import bpy
+import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
@@ -60,6 +61,21 @@ def test_batch_options_reach_the_estimate(addon, james_obj, tmp_path):
     assert [m["name"] for m in report["markers"]] == [f"ibug_{i:02d}" for i in range(68)]
     bpy.ops.wm.open_mainfile(filepath=str(out / "james.blend"))
     assert len(bpy.data.objects["james"].vertex_groups) == 0
+
+
+def test_batch_without_the_surface_fit_moves_the_markers_off_the_fiducials_only(addon, james_obj,
+                                                                             tmp_path):
+    def markers(*extra: str) -> dict[str, np.ndarray]:
+        out = tmp_path / ("alone" if extra else "fitted")
+        assert addon.batch.command([str(james_obj), "--out", str(out), "--markers", "ibug68",
+                                    "--output", "empties", *extra]) == 0
+        report = json.loads((out / "james.json").read_text())
+        return {m["name"]: np.array(m["position"]) for m in report["markers"]}
+
+    fitted, alone = markers(), markers("--no-surface-fit")
+    moved = {name: float(np.linalg.norm(fitted[name] - alone[name])) for name in fitted}
+    assert np.median([moved[f"ibug_{i:02d}"] for i in range(17)]) > 1.0  # jaw line, mm
+    assert moved["ibug_30"] < 0.5  # the nose tip is its fiducial's either way
 
 
 def test_bad_arguments_are_exit_status_2(addon, james_obj, tmp_path, capsys):

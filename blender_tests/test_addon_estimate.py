@@ -177,6 +177,24 @@ def test_running_again_replaces_the_previous_result(addon, james):
     assert "fidmark" not in james
 
 
+def test_the_sidebar_switch_for_the_surface_fit_reaches_the_estimate(addon, james):
+    settings = bpy.context.scene.fidmark
+    settings.marker_set, settings.output = "ibug68", "EMPTIES"
+
+    def world_markers() -> dict[str, np.ndarray]:
+        assert bpy.ops.fidmark.estimate_markers() == {"FINISHED"}
+        return {name: np.array(o.matrix_world.translation)
+                for name, o in marker_empties(addon, james).items()}
+
+    fitted = world_markers()
+    settings.surface_fit = False
+    alone = world_markers()
+    moved = {name: float(np.linalg.norm(fitted[name] - alone[name])) for name in fitted}
+    scale = face_size(james)
+    assert np.median([moved[f"ibug_{i:02d}"] for i in range(17)]) > 0.005 * scale  # jaw line
+    assert moved["ibug_30"] < 0.002 * scale  # the nose tip is its fiducial's either way
+
+
 def test_undo_takes_the_whole_result_back(addon, james):
     before = scene_state()
     bpy.ops.ed.undo_push(message="before fidmark")

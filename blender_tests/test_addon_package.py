@@ -104,7 +104,7 @@ def test_enabled_addon_has_its_tab_operators_settings_and_command(addon):
 
     settings = bpy.context.scene.fidmark
     assert (settings.template_path, settings.marker_set, settings.output) == ("", "mocap", "BOTH")
-    assert settings.clean and not settings.keep_clean_copy
+    assert settings.clean and settings.surface_fit and not settings.keep_clean_copy
     assert addon._cli_command is not None  # `blender --command fidmark`
 
 
