@@ -55,13 +55,38 @@ pub struct Control {
     pub normal: Vec3,
 }
 
+/// The most control points: the warp's system grows with their cube. A template's face
+/// region holds about 900 at [`CONTROL_SPACING`] (the built-in one 903); a larger region
+/// (an artist's template of the whole head and shoulders) gets them farther apart instead.
+const MAX_CONTROLS: usize = 1200;
+
 /// One template vertex of `region` per [`CONTROL_SPACING`] cube (the lowest-numbered one,
-/// so the choice depends on the template alone), with its normal.
+/// so the choice depends on the template alone), with its normal; larger cubes when that
+/// would make more than [`MAX_CONTROLS`].
 pub fn controls(positions: &[Vec3], triangles: &[[u32; 3]], region: &[u32]) -> Vec<Control> {
     let normals = vertex_normals(positions, triangles);
+    let mut spacing = CONTROL_SPACING;
+    let chosen = loop {
+        let chosen = one_per_cube(positions, region, spacing);
+        if chosen.len() <= MAX_CONTROLS {
+            break chosen;
+        }
+        spacing *= 1.25;
+    };
+    chosen
+        .into_iter()
+        .map(|v| Control {
+            position: positions[v as usize],
+            normal: normals[v as usize],
+        })
+        .collect()
+}
+
+/// The lowest-numbered vertex of `region` in each `spacing` cube, in vertex order.
+fn one_per_cube(positions: &[Vec3], region: &[u32], spacing: f32) -> Vec<u32> {
     let mut cells: HashMap<[i32; 3], u32> = HashMap::new();
     for &v in region {
-        let cell = (positions[v as usize] / CONTROL_SPACING)
+        let cell = (positions[v as usize] / spacing)
             .floor()
             .as_ivec3()
             .to_array();
@@ -73,12 +98,6 @@ pub fn controls(positions: &[Vec3], triangles: &[[u32; 3]], region: &[u32]) -> V
     let mut chosen: Vec<u32> = cells.into_values().collect();
     chosen.sort_unstable();
     chosen
-        .into_iter()
-        .map(|v| Control {
-            position: positions[v as usize],
-            normal: normals[v as usize],
-        })
-        .collect()
 }
 
 /// The template's fiducials (template space), where they were found on the scan, and the
@@ -301,6 +320,21 @@ mod tests {
         // The corners, fiducials, go where the fiducials say.
         let corner = map.apply(Vec3::ZERO);
         assert!(corner.length() < 1e-6, "{corner}");
+    }
+
+    #[test]
+    fn a_large_region_gets_its_controls_farther_apart() {
+        // A 12 cm sheet holds about 150 at 10 mm; a 1.2 m one would hold 100 times as many.
+        let (small, triangles) = sheet(0.06, 1.0);
+        let region: Vec<u32> = (0..small.len() as u32).collect();
+        let count = controls(&small, &triangles, &region).len();
+        assert!((100..=200).contains(&count), "{count}");
+        let large: Vec<Vec3> = small.iter().map(|&p| p * 10.0).collect();
+        let count = controls(&large, &triangles, &region).len();
+        assert!(
+            (MAX_CONTROLS / 2..=MAX_CONTROLS).contains(&count),
+            "{count}"
+        );
     }
 
     #[test]
