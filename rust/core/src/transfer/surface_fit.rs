@@ -30,8 +30,10 @@ use crate::fiducials::AlignedScan;
 const CONTROL_SPACING: f32 = 0.010;
 
 /// The farthest (metres, template space) a control is paired. The fiducial warp leaves
-/// the template's jaw line and brows a centimetre or two off the scan; 4 mm paired too few
-/// of them to move (bench/accuracy: jaw 25.1 -> 23.1 mm at 8 mm reach, 20.3 mm at 24 mm).
+/// the template's jaw line and brows a centimetre or two off the scan, and a short reach
+/// pairs too few of them to move (bench/accuracy, 30 synthetic scans: the jaw line 25.1 mm
+/// off before the fit, 23.7 / 23.1 mm with 4 / 8 mm reach in 3 rounds, 20.3 mm with 24 mm
+/// in 8).
 const REACH: f32 = 0.024;
 
 /// The warp's smoothing of a control pair, against [`super::WARP_SMOOTHING`] for a
@@ -39,8 +41,8 @@ const REACH: f32 = 0.024;
 /// between the fiducials without moving the fiducials themselves.
 const CONTROL_SMOOTHING: f64 = 0.3;
 
-/// Pairing rounds. The pairs settle in about 8 (bench/accuracy: 3 rounds moved the jaw line
-/// half as far).
+/// Pairing rounds: the pairs follow the warp for a few rounds (bench/accuracy, 8 mm reach:
+/// 3 rounds moved the jaw line 2.0 mm, 6 rounds 3.6 mm).
 const ROUNDS: usize = 8;
 
 /// The least cosine between the warped template's normal at a control and the scan's at

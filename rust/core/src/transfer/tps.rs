@@ -210,7 +210,7 @@ mod tests {
     }
 
     #[test]
-    fn a_factored_system_solves_each_set_of_targets_as_its_own_fit_would() {
+    fn one_factored_system_solves_for_each_set_of_targets() {
         let sources = corners();
         let smoothing = [0.0, 0.0, 0.5, 0.0, 0.1, 0.0];
         let system = WarpSystem::new(&sources, &smoothing).unwrap();
