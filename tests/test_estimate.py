@@ -97,6 +97,18 @@ def test_the_surface_fit_moves_markers_between_the_fiducials_only(
     assert moved["ibug_30"] < 0.5 and moved["ibug_33"] < 0.5
 
 
+def test_a_scan_wound_the_other_way_gets_the_same_markers(
+    james: fidmark.Mesh, james_estimate: fidmark.Estimate
+) -> None:
+    # The surface fit compares the scan's normals with the template's: they must point out
+    # whichever way the scan's triangles are wound (before they were not, and the fit left
+    # james's jaw line 8.6 mm from where it puts it).
+    triangles = james.triangles
+    flipped = fidmark.estimate(james.positions, triangles[:, ::-1].copy(), markers="ibug68")
+    moved = np.linalg.norm(flipped.markers.positions - james_estimate.markers.positions, axis=1)
+    assert moved.max() < 1.5  # mm
+
+
 def test_an_edited_template_moves_the_estimate(james: fidmark.Mesh, tmp_path: Path) -> None:
     template = fidmark.Template.builtin()
     ibug = next(s for s in template.marker_sets if s["name"] == "ibug68")

@@ -190,7 +190,8 @@ pub fn estimate(
     timings.cleanup = lap();
 
     progress("align");
-    let alignment = align_to_template(cleaned.mesh.positions(), template, &options.align)?;
+    let face = face_region(template);
+    let alignment = align_to_template(cleaned.mesh.positions(), template, &face, &options.align)?;
     if !alignment.success {
         return Err(EstimateError::NotAFace {
             reason: alignment.problems.join("; "),
@@ -207,13 +208,15 @@ pub fn estimate(
         .map(|&p| to_template.apply(p))
         .collect();
     let topology = Topology::new(positions.len(), cleaned.mesh.triangles());
-    let curvature = outward_curvature(&positions, &topology);
+    let (normals, inward) = outward_normals(&positions, &topology);
+    let curvature = outward_curvature(&positions, &topology, inward);
     timings.curvature = lap();
 
     progress("fiducials");
     let surface = Surface::new(&positions, &topology);
     let aligned = AlignedScan {
         surface: &surface,
+        normals: &normals,
         curvature: &curvature,
         spacing: mean_edge_length(&positions, &topology),
     };
@@ -230,8 +233,8 @@ pub fn estimate(
     timings.fiducials = lap();
 
     progress("markers");
-    let region = options.surface_fit.then(|| face_region(template));
-    let map = transfer::fit(&aligned, template, &found, region.as_deref()).ok_or_else(|| {
+    let region = options.surface_fit.then_some(face.as_slice());
+    let map = transfer::fit(&aligned, template, &found, region).ok_or_else(|| {
         EstimateError::NotAFace {
             reason: "the fiducial points found do not fit the template's".into(),
         }
@@ -286,9 +289,10 @@ fn enough_left_to_align(scan: &Mesh, cleaned: &Mesh) -> Result<(), EstimateError
 fn align_to_template(
     scan: &[Vec3],
     template: &Template,
+    face_region: &[u32],
     params: &AlignParams,
 ) -> Result<Alignment, AlignError> {
-    let face = AlignTarget::from_mesh(&template.mesh, Some(&face_region(template)))?;
+    let face = AlignTarget::from_mesh(&template.mesh, Some(face_region))?;
     let first = align::align(scan, &face, params)?;
     if first.success {
         return Ok(first);
@@ -375,13 +379,22 @@ fn as_is(mesh: &Mesh) -> Cleaned {
     }
 }
 
-/// Curvature signed for outward normals. Scans come with either winding; after alignment
-/// the face looks toward -Y, so the normals' mean says which way out is.
-fn outward_curvature(positions: &[Vec3], topology: &Topology) -> Vec<Curvature> {
-    let normals = cleanup::normals::vertex_normals(positions, topology.triangles());
+/// Vertex normals turned outward, and whether the winding had them inward. Scans come with
+/// either winding; after alignment the face looks toward -Y, so the normals' mean says which
+/// way out is.
+fn outward_normals(positions: &[Vec3], topology: &Topology) -> (Vec<Vec3>, bool) {
+    let mut normals = cleanup::normals::vertex_normals(positions, topology.triangles());
+    let inward = normals.iter().map(|n| -n.y).sum::<f32>() < 0.0;
+    if inward {
+        normals.iter_mut().for_each(|n| *n = -*n);
+    }
+    (normals, inward)
+}
+
+/// Curvature signed for outward normals (`inward`: the winding's normals point in).
+fn outward_curvature(positions: &[Vec3], topology: &Topology, inward: bool) -> Vec<Curvature> {
     let mut curvature = curvature::curvatures(positions, topology);
-    let facing: f32 = normals.iter().map(|n| -n.y).sum();
-    if facing < 0.0 {
+    if inward {
         curvature.iter_mut().for_each(|c| *c = c.flipped());
     }
     curvature

@@ -302,6 +302,18 @@ impl Topology {
         self.vertex_faces.row(vertex)
     }
 
+    /// Per vertex, whether it lies on a boundary edge.
+    pub fn boundary_vertices(&self) -> Vec<bool> {
+        let mut on_boundary = vec![false; self.vertex_count()];
+        for (e, edge) in self.edges().iter().enumerate() {
+            if self.is_boundary_edge(e) {
+                on_boundary[edge[0] as usize] = true;
+                on_boundary[edge[1] as usize] = true;
+            }
+        }
+        on_boundary
+    }
+
     pub fn is_boundary_edge(&self, edge: usize) -> bool {
         self.edge_faces(edge).len() == 1
     }

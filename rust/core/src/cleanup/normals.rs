@@ -15,3 +15,12 @@ pub fn vertex_normals(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
     }
     normals.iter().map(|n| n.normalize_or_zero()).collect()
 }
+
+/// The normal at a point of a triangle (its `corners`, with barycentric weights `w`): the
+/// corners' vertex normals blended.
+pub fn normal_at(normals: &[Vec3], corners: [u32; 3], w: [f32; 3]) -> Vec3 {
+    (0..3)
+        .map(|k| normals[corners[k] as usize] * w[k])
+        .sum::<Vec3>()
+        .normalize_or_zero()
+}

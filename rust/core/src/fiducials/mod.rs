@@ -288,6 +288,8 @@ pub struct Found {
 pub struct AlignedScan<'a> {
     /// The scan's surface in template space.
     pub surface: &'a Surface<'a>,
+    /// Vertex normals, outward whatever the scan's winding.
+    pub normals: &'a [Vec3],
     /// Curvature per vertex, signed for the outward normals.
     pub curvature: &'a [Curvature],
     /// Mean edge length (template units): how many vertices a covered sphere holds.

@@ -18,7 +18,7 @@ pub mod tps;
 use glam::Vec3;
 
 use crate::align::{Similarity, absolute_orientation};
-use crate::cleanup::normals::vertex_normals;
+use crate::cleanup::normals::{normal_at, vertex_normals};
 use crate::fiducials::{AlignedScan, Found};
 use crate::surface::SurfacePoint;
 use crate::template::{MarkerSet, Template};
@@ -158,13 +158,8 @@ pub fn place_markers(
     map: &TemplateToScan,
 ) -> Vec<Placed> {
     let normals = vertex_normals(template.mesh.positions(), template.mesh.triangles());
-    let template_normal = |face: u32, w: [f32; 3]| {
-        let corners = template.mesh.triangles()[face as usize];
-        (0..3)
-            .map(|k| normals[corners[k] as usize] * w[k])
-            .sum::<Vec3>()
-            .normalize_or_zero()
-    };
+    let template_normal =
+        |face: u32, w: [f32; 3]| normal_at(&normals, template.mesh.triangles()[face as usize], w);
     let confidence_of = |names: &[String]| -> f32 {
         let used: Vec<f32> = found
             .iter()

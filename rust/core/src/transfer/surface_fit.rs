@@ -22,7 +22,7 @@ use rayon::prelude::*;
 use super::TemplateToScan;
 use super::project::NORMAL_STEP;
 use super::tps::{Warp, WarpSystem};
-use crate::cleanup::normals::vertex_normals;
+use crate::cleanup::normals::{normal_at, vertex_normals};
 use crate::fiducials::AlignedScan;
 
 /// Metres between control points (one per cube this size). bench/accuracy, 30 synthetic
@@ -196,25 +196,15 @@ pub fn fit(
 /// What a control's pairing reads off the scan.
 struct ScanSide<'a> {
     scan: &'a AlignedScan<'a>,
-    normals: Vec<Vec3>,
     /// Vertices on the scan's border.
     border: Vec<bool>,
 }
 
 impl<'a> ScanSide<'a> {
     fn of(scan: &'a AlignedScan<'a>) -> Self {
-        let topology = scan.surface.topology();
-        let mut border = vec![false; topology.vertex_count()];
-        for (e, edge) in topology.edges().iter().enumerate() {
-            if topology.is_boundary_edge(e) {
-                border[edge[0] as usize] = true;
-                border[edge[1] as usize] = true;
-            }
-        }
         Self {
             scan,
-            normals: vertex_normals(scan.surface.positions(), topology.triangles()),
-            border,
+            border: scan.surface.topology().boundary_vertices(),
         }
     }
 
@@ -235,10 +225,7 @@ impl<'a> ScanSide<'a> {
         else {
             return warped;
         };
-        let scan_normal = (0..3)
-            .map(|k| self.normals[corners[k] as usize] * closest.barycentric[k])
-            .sum::<Vec3>()
-            .normalize_or_zero();
+        let scan_normal = normal_at(self.scan.normals, corners, closest.barycentric);
         let near = closest.position.distance(warped) <= REACH;
         let inside = corners.iter().all(|&v| !self.border[v as usize]);
         if near && inside && scan_normal.dot(warped_normal) >= MIN_FACING {
@@ -283,8 +270,10 @@ mod tests {
         let (positions, triangles) = scan;
         let topology = Topology::new(positions.len(), &triangles);
         let surface = Surface::new(&positions, &topology);
+        let normals = vertex_normals(&positions, &triangles);
         let aligned = AlignedScan {
             surface: &surface,
+            normals: &normals,
             curvature: &[],
             spacing: 0.001,
         };
