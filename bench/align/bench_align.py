@@ -112,10 +112,30 @@ def split(m: np.ndarray) -> tuple[np.ndarray, float]:
     return linear / scale, scale
 
 
+def write_points(path: Path, points: np.ndarray) -> None:
+    """Binary little-endian PLY of the points in single precision (what the alignment reads),
+    with one triangle on the first three, since a mesh file needs a face to be read."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    header = (
+        "ply\nformat binary_little_endian 1.0\n"
+        f"element vertex {len(points)}\n"
+        "property float x\nproperty float y\nproperty float z\n"
+        "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+    )
+    face = np.uint8(3).tobytes() + np.arange(3, dtype="<i4").tobytes()
+    path.write_bytes(header.encode() + points.astype("<f4").tobytes() + face)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--poses", type=int, default=20)
     parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument(
+        "--write",
+        type=Path,
+        metavar="DIR",
+        help="also write each posed scan there as PLY points (for `profile_align ict:FILE`)",
+    )
     args = parser.parse_args()
 
     rng = np.random.default_rng(args.seed)
@@ -136,6 +156,8 @@ def main() -> None:
         rotation, scale = random_rotation(rng), 10 ** rng.uniform(-3, 3)
         shift = rng.uniform(-100, 100, size=3) * scale
         scan = (face @ rotation.T) * scale + shift
+        if args.write:
+            write_points(args.write / f"pose{i:03d}.ply", scan)
         # Expected scan -> template: the reference after undoing the pose.
         pose = np.eye(4)
         pose[:3, :3], pose[:3, 3] = rotation * scale, shift

@@ -14,6 +14,8 @@
 //!   scan is sampled from that head's own face).
 //! - a path ending in `.obj` or `.ply`: that mesh's vertices, as they are (a cleaned scan, for
 //!   instance).
+//! - such a path after `ict:`: its vertices against the ICT neutral head, as
+//!   `bench/align/bench_align.py` aligns (whose `--write DIR` writes its scans).
 //!
 //! Each scenario prints the median of every phase over RUNS runs, the end-to-end median
 //! (target built from the template mesh, then aligned), and the pose found to the last digit,
@@ -55,18 +57,35 @@ fn main() {
             Err(e) => eprintln!("james skipped: {e}"),
         }
     }
+    let is_mesh = |w: &&String| w.ends_with(".obj") || w.ends_with(".ply");
     for path in wanted
         .iter()
-        .filter(|w| w.ends_with(".obj") || w.ends_with(".ply"))
+        .filter(is_mesh)
+        .filter(|w| !w.starts_with("ict:"))
     {
         match read_mesh(path) {
             Ok(mesh) => scenarios.push(builtin(path.as_str(), mesh.positions().to_vec())),
             Err(e) => eprintln!("{path} skipped: {e}"),
         }
     }
-    if wants("ict") || wants("dense") || wants("dense-ict") {
+    let against_ict: Vec<&String> = wanted
+        .iter()
+        .filter(is_mesh)
+        .filter(|w| w.starts_with("ict:"))
+        .collect();
+    if wants("ict") || wants("dense") || wants("dense-ict") || !against_ict.is_empty() {
         match read_mesh(root.join("../shared/data/ict-facekit/neutral.obj")) {
             Ok(neutral) => {
+                for name in &against_ict {
+                    match read_mesh(&name["ict:".len()..]) {
+                        Ok(mesh) => {
+                            let face_region = (0..=ICT_FACE_LAST).collect();
+                            let scan = mesh.positions().to_vec();
+                            scenarios.push((name.as_str(), scan, neutral.clone(), face_region));
+                        }
+                        Err(e) => eprintln!("{name} skipped: {e}"),
+                    }
+                }
                 let (face, triangles) = ict_face(&neutral);
                 let dense = posed(&sample_surface(&face, &triangles, 100_000));
                 if wants("ict") {

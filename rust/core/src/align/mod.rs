@@ -370,7 +370,7 @@ pub fn refine(
         .normalisation
         .forward
         .after(&start.after(&normalisation.forward.inverse()));
-    let best = search::converge(&sample, target, start, params);
+    let best = search::converge(&sample, target, start, params, &mut Default::default());
     Ok(conclude(
         &sample,
         &normalisation,

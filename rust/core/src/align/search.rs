@@ -19,7 +19,7 @@ use kiddo::SquaredEuclidean;
 use rayon::prelude::*;
 
 use super::target::{AlignTarget, closest, point_tree};
-use super::tricp::{IcpState, Pairing, trimmed_icp};
+use super::tricp::{IcpState, PairMemory, Pairing, trimmed_icp};
 use super::{AlignParams, Similarity};
 
 /// Fewest points a scan or template may have.
@@ -276,6 +276,7 @@ fn run_all(
                 iterations,
                 0.0,
                 false,
+                &mut PairMemory::default(),
             )
         })
         .collect()
@@ -307,13 +308,17 @@ fn run_seeds(
 /// but a raw scan's head, neck and ears then pull the pose off the face: 3 of the accuracy
 /// benchmark's 60 synthetic head scans ended with under half the face region covered. So the
 /// overlap is never forced up; the polish deals with the shallow minima instead.
+///
+/// `memory`: what earlier runs on the same points learnt of their pairing (see
+/// [`PairMemory`]); this run adds to it.
 pub(crate) fn converge(
     points: &[Vec3],
     target: &AlignTarget,
     start: Similarity,
     params: &AlignParams,
+    memory: &mut PairMemory,
 ) -> IcpState {
-    converge_within(points, target, start, params, params.max_iterations)
+    converge_within(points, target, start, params, params.max_iterations, memory)
 }
 
 /// [`converge`], for at most `iterations` (and never more than `params.max_iterations`).
@@ -323,6 +328,7 @@ fn converge_within(
     start: Similarity,
     params: &AlignParams,
     iterations: usize,
+    memory: &mut PairMemory,
 ) -> IcpState {
     trimmed_icp(
         points,
@@ -333,6 +339,7 @@ fn converge_within(
         iterations.min(params.max_iterations),
         params.tolerance,
         true,
+        memory,
     )
 }
 
@@ -412,7 +419,7 @@ impl Finalists {
             .collect();
         let finalists: Vec<IcpState> = starts
             .par_iter()
-            .map(|&start| converge(points, target, start, params))
+            .map(|&start| converge(points, target, start, params, &mut PairMemory::default()))
             .collect();
         let by_objective = |a: &&IcpState, b: &&IcpState| {
             scale_fair_objective(a).total_cmp(&scale_fair_objective(b))
@@ -479,9 +486,10 @@ pub(crate) fn find_pose(sample: &[Vec3], target: &AlignTarget, params: &AlignPar
         level += 1;
     };
     let mut finish = |start: &IcpState| {
-        let converged = converge(sample, target, start.transform, params);
+        let mut memory = PairMemory::default();
+        let converged = converge(sample, target, start.transform, params, &mut memory);
         timings.converge += lap();
-        let (polished, turns) = polish(sample, target, converged, params);
+        let (polished, turns) = polish(sample, target, converged, memory, params);
         timings.polish += lap();
         seeds += turns;
         polished
@@ -557,30 +565,44 @@ const TURN_DEGREES: [f64; 2] = [4.0, 8.0];
 /// fit is loosest ([`sliding_hops`]) and along scale are converged too and the best objective
 /// kept, until no hop finds a better minimum. (On ICT actors a hop still improved the
 /// objective, by 1 to 13%, in a third of the runs.)
+///
+/// Every run starts from the pairing memory of the run it continues from (`memory` is the
+/// converged best's): the hops start a small step from it.
 fn polish(
     points: &[Vec3],
     target: &AlignTarget,
     mut best: IcpState,
+    mut memory: PairMemory,
     params: &AlignParams,
 ) -> (IcpState, usize) {
     let mut tried_starts = 0;
     for _ in 0..POLISH_ROUNDS {
         let starts = hops(points, target, &best);
         tried_starts += starts.len();
-        let run = |start: Similarity, iterations: usize| {
-            converge_within(points, target, start, params, iterations)
+        let run = |start: Similarity, iterations: usize, mut memory: PairMemory| {
+            let state = converge_within(points, target, start, params, iterations, &mut memory);
+            (state, memory)
+        };
+        let by_objective = |a: &(IcpState, PairMemory), b: &(IcpState, PairMemory)| {
+            a.0.objective.total_cmp(&b.0.objective)
         };
         // Every hop a few iterations, the most promising to the full count.
-        let mut trials: Vec<IcpState> = starts
+        let mut trials: Vec<(IcpState, PairMemory)> = starts
             .par_iter()
-            .map(|&start| run(start, HOP_TRIAL_ITERATIONS))
+            .map(|&start| run(start, HOP_TRIAL_ITERATIONS, memory.clone()))
             .collect();
-        trials.sort_by(|a, b| a.objective.total_cmp(&b.objective));
+        trials.sort_by(by_objective);
         trials.truncate(HOPS_CONTINUED);
-        let tried = trials
-            .par_iter()
-            .map(|trial| run(trial.transform, POLISH_ITERATIONS - HOP_TRIAL_ITERATIONS))
-            .min_by(|a, b| a.objective.total_cmp(&b.objective))
+        let (tried, tried_memory) = trials
+            .into_par_iter()
+            .map(|(trial, memory)| {
+                run(
+                    trial.transform,
+                    POLISH_ITERATIONS - HOP_TRIAL_ITERATIONS,
+                    memory,
+                )
+            })
+            .min_by(by_objective)
             .expect("there are hops to try");
         // A hop part of the way down is no better than where it is heading, so beating the
         // converged best already means a better minimum.
@@ -590,7 +612,8 @@ fn polish(
         // A better minimum elsewhere may have better ones around it in turn; the same minimum,
         // further converged, does not.
         let elsewhere = degrees_apart(&tried, &best) > SAME_MINIMUM_DEGREES;
-        best = converge(points, target, tried.transform, params);
+        memory = tried_memory;
+        best = converge(points, target, tried.transform, params, &mut memory);
         if !elsewhere {
             break;
         }

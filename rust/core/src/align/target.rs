@@ -13,6 +13,27 @@ use crate::topology::Topology;
 
 /// No closest vertex known yet (see [`AlignTarget::closest_point_from`]).
 pub(crate) const NO_VERTEX: u32 = u32::MAX;
+/// No triangle: the closest point is a vertex, or the target has no surface.
+pub(crate) const NO_TRIANGLE: u32 = u32::MAX;
+
+/// A query's closest template point, and for how long it stays that.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Closest {
+    /// Squared distance from the query.
+    pub distance: f32,
+    pub point: Vec3,
+    /// The closest vertex, whose triangles the point was sought on.
+    pub vertex: u32,
+    /// The triangle of `vertex`'s that the point lies on, or [`NO_TRIANGLE`].
+    pub triangle: u32,
+    /// How far the query may move, in any direction, with `vertex` still its closest vertex;
+    /// then [`AlignTarget::closest_around`] gives its closest point as a whole search would.
+    /// Zero where that is not known.
+    pub vertex_steady: f32,
+    /// How far it may move with `triangle` still the closest of `vertex`'s triangles too; then
+    /// [`AlignTarget::closest_known`] does. At most `vertex_steady`.
+    pub steady: f32,
+}
 
 /// A k-d tree over 3-D points, items numbered as the input slice.
 pub(crate) type PointTree = ImmutableKdTree<f32, u32, 3, 32>;
@@ -49,6 +70,9 @@ pub struct AlignTarget {
     /// The template's triangles, when it is a mesh: pairs then land on the surface, not only
     /// on its vertices.
     pub(crate) surface: Option<Topology>,
+    /// Each triangle's corners, normalised, side by side: pairing reads a triangle's corners
+    /// at every step, and through the triangle's vertex indices that was three scattered reads.
+    corners: Vec<[Vec3; 3]>,
     /// Region points, normalised (a subsample of at most [`search::COVERAGE_POINTS`]).
     pub(crate) region: Vec<Vec3>,
     /// Template coordinates -> normalised coordinates (centroid and RMS radius of the region).
@@ -87,6 +111,8 @@ pub struct AlignTarget {
 struct Neighbourhoods {
     offsets: Vec<u32>,
     neighbours: Vec<u32>,
+    /// The neighbours' positions, in the same order: a walk reads them all at every step.
+    positions: Vec<Vec3>,
     /// Bits of an `f32`, NaN until first needed: only the vertices walks end at need one.
     clearance: Vec<AtomicU32>,
 }
@@ -94,8 +120,16 @@ struct Neighbourhoods {
 /// Steps a walk takes at most before the tree is asked instead.
 const MAX_WALK: usize = 8;
 
+/// Where a certified walk ended: the closest vertex, its squared distance, and how far the
+/// query may move with it still the closest.
+struct Walked {
+    distance: f32,
+    vertex: u32,
+    steady: f32,
+}
+
 impl Neighbourhoods {
-    fn new(topology: &Topology) -> Self {
+    fn new(topology: &Topology, points: &[Vec3]) -> Self {
         let n = topology.vertex_count();
         let ring = topology.vertex_neighbours();
         // The two-ring: each vertex's neighbours and theirs, once each (`seen` holds the
@@ -118,15 +152,30 @@ impl Neighbourhoods {
             neighbours[start..].sort_unstable();
             offsets.push(neighbours.len() as u32);
         }
+        let positions = neighbours.iter().map(|&w| points[w as usize]).collect();
         Self {
             offsets,
             neighbours,
+            positions,
             clearance: (0..n).map(|_| AtomicU32::new(f32::NAN.to_bits())).collect(),
         }
     }
 
     fn of(&self, v: u32) -> &[u32] {
-        &self.neighbours[self.offsets[v as usize] as usize..self.offsets[v as usize + 1] as usize]
+        &self.neighbours[self.range(v)]
+    }
+
+    /// The neighbours of `v` and their positions.
+    fn with_positions(&self, v: u32) -> impl Iterator<Item = (u32, Vec3)> + '_ {
+        let range = self.range(v);
+        self.neighbours[range.clone()]
+            .iter()
+            .copied()
+            .zip(self.positions[range].iter().copied())
+    }
+
+    fn range(&self, v: u32) -> std::ops::Range<usize> {
+        self.offsets[v as usize] as usize..self.offsets[v as usize + 1] as usize
     }
 
     /// See [`Neighbourhoods`]; computed on first use from the tree and kept.
@@ -183,6 +232,7 @@ impl AlignTarget {
             tree: point_tree(&normalised),
             points: normalised,
             surface: None,
+            corners: Vec::new(),
             depth_axis: least_spread_axis(&region),
             region,
             normalisation,
@@ -196,83 +246,167 @@ impl AlignTarget {
     pub fn from_mesh(mesh: &Mesh, region: Option<&[u32]>) -> Result<Self, AlignError> {
         let mut target = Self::new(mesh.positions(), region)?;
         let topology = Topology::new(mesh.vertex_count(), mesh.triangles());
-        target.neighbourhoods = Some(Neighbourhoods::new(&topology));
+        target.neighbourhoods = Some(Neighbourhoods::new(&topology, &target.points));
+        target.corners = topology
+            .triangles()
+            .iter()
+            .map(|t| t.map(|v| target.points[v as usize]))
+            .collect();
         target.surface = Some(topology);
         // For the polish's sliding hops (`search::sliding_hops`).
         target.normals = vertex_normals(&target.points, mesh.triangles());
         Ok(target)
     }
 
-    /// Squared distance to, and position of, the closest template point to `p`: on the surface
-    /// when there is one (among the triangles around the closest vertex, which is where the
-    /// closest surface point lies unless the surface folds back within one edge length); also
-    /// the closest vertex. Asks the k-d tree.
-    pub(crate) fn closest_point(&self, p: Vec3) -> (f32, Vec3, u32) {
+    /// The closest template point to `p`: on the surface when there is one (among the
+    /// triangles around the closest vertex, which is where the closest surface point lies
+    /// unless the surface folds back within one edge length). Asks the k-d tree, and leaves
+    /// `steady` unknown.
+    pub(crate) fn closest_point(&self, p: Vec3) -> Closest {
         let (distance, vertex) = closest(&self.tree, p);
-        let (distance, point) = self.closest_point_around(p, vertex, distance);
-        (distance, point, vertex)
+        self.closest_point_around(p, vertex, distance, 0.0)
     }
 
     /// [`AlignTarget::closest_point`], starting from a guess of the closest vertex (the one
     /// found for the same scan point at the last iteration, or [`NO_VERTEX`]). See
     /// [`Neighbourhoods`].
     #[cfg(test)]
-    pub(crate) fn closest_point_from(&self, p: Vec3, guess: u32) -> (f32, Vec3, u32) {
+    pub(crate) fn closest_point_from(&self, p: Vec3, guess: u32) -> Closest {
         self.certified_closest_point(p, guess)
             .unwrap_or_else(|| self.closest_point(p))
     }
 
     /// [`AlignTarget::closest_point`] where a walk from `guess` certifies the closest vertex
-    /// without the tree; `None` where only the tree could tell.
-    pub(crate) fn certified_closest_point(&self, p: Vec3, guess: u32) -> Option<(f32, Vec3, u32)> {
-        let (distance, vertex) = self.walk(p, guess)?;
-        let (distance, point) = self.closest_point_around(p, vertex, distance);
-        Some((distance, point, vertex))
+    /// without the tree, with how long it stays the closest; `None` where only the tree could
+    /// tell.
+    pub(crate) fn certified_closest_point(&self, p: Vec3, guess: u32) -> Option<Closest> {
+        let walked = self.walk(p, guess)?;
+        Some(self.closest_point_around(p, walked.vertex, walked.distance, walked.steady))
     }
 
-    /// The closest vertex to `p` and its squared distance, by walking from `guess`, when the
-    /// walk's end is certainly the closest.
-    fn walk(&self, p: Vec3, guess: u32) -> Option<(f32, u32)> {
+    /// The closest vertex to `p`, by walking from `guess`, when the walk's end is certainly
+    /// the closest.
+    fn walk(&self, p: Vec3, guess: u32) -> Option<Walked> {
         let around = self.neighbourhoods.as_ref()?;
         let mut vertex = guess;
         let mut distance = p.distance_squared(*self.points.get(guess as usize)?);
         for _ in 0..MAX_WALK {
-            let (closer, closer_distance) =
-                around
-                    .of(vertex)
-                    .iter()
-                    .fold((vertex, distance), |best, &w| {
-                        let d = p.distance_squared(self.points[w as usize]);
-                        if d < best.1 { (w, d) } else { best }
-                    });
-            if closer == vertex {
+            // The closest of the neighbourhood (the vertex itself is not in it).
+            let (nearest, nearest_distance) = around.with_positions(vertex).fold(
+                (NO_VERTEX, f32::INFINITY),
+                |best, (w, position)| {
+                    let d = p.distance_squared(position);
+                    if d < best.1 { (w, d) } else { best }
+                },
+            );
+            if nearest_distance >= distance {
                 let clearance = around.clearance(vertex, &self.points, &self.tree);
+                let own = distance.sqrt();
                 // The margin keeps rounding from ever deciding otherwise than the tree.
-                let clear = 2.0 * distance.sqrt() < clearance * (1.0 - 1e-5);
-                return clear.then_some((distance, vertex));
+                let clear = 2.0 * own < clearance * (1.0 - 1e-5);
+                // Moved by m, the query is at most own + m from the vertex and at least
+                // (runner-up - m) from every other one, the nearest outside the
+                // neighbourhood being at least (clearance - own) away.
+                let runner_up = nearest_distance.sqrt().min(clearance - own);
+                let steady = (runner_up - own) / 2.0;
+                return clear.then_some(Walked {
+                    distance,
+                    vertex,
+                    steady,
+                });
             }
-            (vertex, distance) = (closer, closer_distance);
+            (vertex, distance) = (nearest, nearest_distance);
         }
         None
     }
 
     /// [`AlignTarget::closest_point`] when the closest vertex (at squared distance
-    /// `distance`) is already known.
-    fn closest_point_around(&self, p: Vec3, vertex: u32, distance: f32) -> (f32, Vec3) {
+    /// `distance`) is already known, and stays the closest while the query moves less than
+    /// `vertex_steady`.
+    fn closest_point_around(
+        &self,
+        p: Vec3,
+        vertex: u32,
+        distance: f32,
+        vertex_steady: f32,
+    ) -> Closest {
         let vertex_point = self.points[vertex as usize];
-        let Some(surface) = &self.surface else {
-            return (distance, vertex_point);
+        let at_vertex = Closest {
+            distance,
+            point: vertex_point,
+            vertex,
+            triangle: NO_TRIANGLE,
+            vertex_steady,
+            steady: 0.0,
         };
-        surface
-            .vertex_faces(vertex as usize)
-            .iter()
-            .fold((distance, vertex_point), |best, &t| {
-                let [a, b, c] = surface.triangles()[t as usize].map(|v| self.points[v as usize]);
-                let w = closest_on_triangle(p, a, b, c);
-                let q = a * w[0] + b * w[1] + c * w[2];
-                let d = q.distance_squared(p);
-                if d < best.0 { (d, q) } else { best }
-            })
+        let Some(surface) = &self.surface else {
+            return Closest {
+                steady: vertex_steady,
+                ..at_vertex
+            };
+        };
+        // The closest point over the vertex's triangles, and the squared distance of the
+        // closest other triangle. (The vertex itself lies on all of them: it is their closest
+        // point only where every one of them has it so.)
+        let (best, runner_up) = surface.vertex_faces(vertex as usize).iter().fold(
+            (at_vertex, f32::INFINITY),
+            |(best, runner_up), &t| {
+                let (d, q) = self.closest_on(t, p);
+                if d < best.distance {
+                    let beaten = if best.triangle == NO_TRIANGLE {
+                        f32::INFINITY
+                    } else {
+                        best.distance
+                    };
+                    let closer = Closest {
+                        distance: d,
+                        point: q,
+                        triangle: t,
+                        ..best
+                    };
+                    (closer, beaten.min(runner_up))
+                } else {
+                    (best, d.min(runner_up))
+                }
+            },
+        );
+        if best.triangle == NO_TRIANGLE || vertex_steady <= 0.0 {
+            return best;
+        }
+        // Distances to triangles change no faster than the query moves, so the closest of
+        // them stays the closest while it moves less than half their difference.
+        let triangle_steady = (runner_up.sqrt() - best.distance.sqrt()) / 2.0;
+        Closest {
+            steady: vertex_steady.min(triangle_steady),
+            ..best
+        }
+    }
+
+    /// [`AlignTarget::closest_point`] when `vertex` is known to be the closest vertex, and to
+    /// stay so while `p` moves less than `vertex_steady`.
+    pub(crate) fn closest_around(&self, vertex: u32, p: Vec3, vertex_steady: f32) -> Closest {
+        let distance = p.distance_squared(self.points[vertex as usize]);
+        self.closest_point_around(p, vertex, distance, vertex_steady)
+    }
+
+    /// Squared distance from `p` to, and position of, its closest template point when that is
+    /// known to be on `triangle`, or to be `vertex` itself where `triangle` is [`NO_TRIANGLE`]
+    /// (see [`Closest::steady`]).
+    pub(crate) fn closest_known(&self, vertex: u32, triangle: u32, p: Vec3) -> (f32, Vec3) {
+        if triangle == NO_TRIANGLE {
+            let point = self.points[vertex as usize];
+            (p.distance_squared(point), point)
+        } else {
+            self.closest_on(triangle, p)
+        }
+    }
+
+    /// Squared distance from `p` to, and the point of, triangle `t`'s closest to it.
+    fn closest_on(&self, t: u32, p: Vec3) -> (f32, Vec3) {
+        let [a, b, c] = self.corners[t as usize];
+        let w = closest_on_triangle(p, a, b, c);
+        let q = a * w[0] + b * w[1] + c * w[2];
+        (q.distance_squared(p), q)
     }
 
     /// Number of template points.
@@ -369,9 +503,14 @@ pub(crate) mod tests {
                 random() * 3.0 - 1.0,
             );
             let p = target.normalisation.forward.apply(raw);
-            let (tree_distance, tree_point, _) = target.closest_point(p);
-            let (distance, point, vertex) = target.closest_point_from(p, guess);
-            assert_eq!((distance, point), (tree_distance, tree_point), "at {raw}");
+            let tree = target.closest_point(p);
+            let Closest {
+                distance,
+                point,
+                vertex,
+                ..
+            } = target.closest_point_from(p, guess);
+            assert_eq!((distance, point), (tree.distance, tree.point), "at {raw}");
             walked += usize::from(target.walk(p, guess).is_some());
             // Every other query starts from the last answer, the others from a random vertex.
             guess = if random() < 0.5 {
@@ -383,6 +522,89 @@ pub(crate) mod tests {
         assert!(walked > 4_000, "only {walked} walks certified");
     }
 
+    /// The folded sheets of the test above, as a target, with a random number source.
+    pub(crate) fn folded_sheets() -> (AlignTarget, impl FnMut() -> f32) {
+        let n = 12u32;
+        let mut points = Vec::new();
+        for sheet in 0..2 {
+            for i in 0..n * n {
+                let (x, y) = ((i % n) as f32, (i / n) as f32);
+                // Bumpy, so that the closest triangle changes from place to place.
+                let z = sheet as f32 * (0.2 + 0.4 * x) + 0.3 * (x * 1.3).sin() * (y * 0.9).cos();
+                points.push(Vec3::new(x + 0.3 * sheet as f32, y, z));
+            }
+        }
+        let mut triangles = Vec::new();
+        for sheet in 0..2 {
+            let o = sheet * n * n;
+            for i in (0..(n - 1) * n).filter(|i| i % n != n - 1) {
+                triangles.push([o + i, o + i + 1, o + i + n + 1]);
+                triangles.push([o + i, o + i + n + 1, o + i + n]);
+            }
+        }
+        for j in 0..n - 1 {
+            let (a, b) = (j * n, (j + 1) * n);
+            triangles.push([a, b, n * n + a]);
+            triangles.push([b, n * n + b, n * n + a]);
+        }
+        let mesh = Mesh::from_triangles(points, &triangles).unwrap();
+        let mut state = 987_654_321u64;
+        let random = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        (AlignTarget::from_mesh(&mesh, None).unwrap(), random)
+    }
+
+    #[test]
+    fn a_query_moved_less_than_its_steady_distances_keeps_its_pair() {
+        // Pair a point by a certified walk, move it a random way by up to (and nearly) each of
+        // its steady distances, and pair it again as the shortcut would: the tree's pair.
+        let (target, mut random) = folded_sheets();
+        let unit = target.normalisation.forward.scale as f32;
+        let (mut by_triangle, mut by_vertex) = (0, 0);
+        for _ in 0..20_000 {
+            let raw = Vec3::new(
+                random() * 14.0 - 1.0,
+                random() * 14.0 - 1.0,
+                random() * 3.0 - 1.0,
+            );
+            let p = target.normalisation.forward.apply(raw);
+            let start = target.closest_point(p).vertex;
+            let Some(found) = target.certified_closest_point(p, start) else {
+                continue;
+            };
+            assert!(found.steady <= found.vertex_steady);
+            let direction =
+                Vec3::new(random() - 0.5, random() - 0.5, random() - 0.5).normalize_or(Vec3::X);
+            let step = 0.999 * random().max(0.5);
+            if found.steady > 1e-4 * unit {
+                let q = p + direction * (step * found.steady);
+                let tree = target.closest_point(q);
+                let (distance, point) = target.closest_known(found.vertex, found.triangle, q);
+                assert_eq!((distance, point), (tree.distance, tree.point), "at {raw}");
+                by_triangle += 1;
+            }
+            if found.vertex_steady > 1e-4 * unit {
+                let q = p + direction * (step * found.vertex_steady);
+                let tree = target.closest_point(q);
+                let again = target.closest_around(found.vertex, q, 0.0);
+                assert_eq!(
+                    (again.distance, again.point),
+                    (tree.distance, tree.point),
+                    "at {raw}"
+                );
+                by_vertex += 1;
+            }
+        }
+        assert!(
+            by_triangle > 2_000 && by_vertex > 2_000,
+            "only {by_triangle} and {by_vertex} steady pairs tried"
+        );
+    }
+
     #[test]
     fn pairs_land_between_vertices_on_a_mesh() {
         let target = AlignTarget::from_mesh(&unit_grid(10), None).unwrap();
@@ -391,7 +613,7 @@ pub(crate) mod tests {
             .normalisation
             .forward
             .apply(Vec3::new(4.5, 4.4, 0.01));
-        let (distance, _, _) = target.closest_point(above);
+        let distance = target.closest_point(above).distance;
         let scale = target.normalisation.forward.scale as f32;
         assert!(target.depth_axis.abs().dot(DVec3::Z) > 0.999);
         assert!(

@@ -22,7 +22,7 @@ use rayon::prelude::*;
 
 use super::Similarity;
 use super::horn::absolute_orientation;
-use super::target::{AlignTarget, NO_VERTEX, close};
+use super::target::{AlignTarget, Closest, NO_TRIANGLE, NO_VERTEX, close};
 
 /// The exponent of the overlap penalty in the TrICP objective (Chetverikov et al. use 2).
 const LAMBDA: i32 = 2;
@@ -89,6 +89,9 @@ struct Pair {
 /// scale) and shrink, their geometric series is summed and the pose it leads to is tried; it
 /// replaces the plain step only when its TrICP objective is lower. Without it, starts a few
 /// degrees apart stop at the iteration cap in different places of the same valley.
+///
+/// `memory` is what exact pairing learnt of each point in earlier runs on the same points (or a
+/// prefix of them), and what this run learns (see [`PairMemory`]).
 #[allow(clippy::too_many_arguments)]
 pub fn trimmed_icp(
     points: &[Vec3],
@@ -99,14 +102,15 @@ pub fn trimmed_icp(
     iterations: usize,
     tolerance: f64,
     accelerate: bool,
+    memory: &mut PairMemory,
 ) -> IcpState {
     let mut pairs = Vec::with_capacity(points.len());
     let mut spare = Vec::with_capacity(points.len());
     let (mut from, mut to) = (Vec::new(), Vec::new());
-    let mut memory = vec![Memory::NONE; points.len()];
+    let memory = memory.for_points(points.len());
     let mut evaluate = |transform: Similarity, pairs: &mut Vec<Pair>, solves: usize| {
-        pair_up(points, target, &transform, pairing, &mut memory, pairs);
-        let (kept, mse) = trim_exactly(points, target, &transform, &mut memory, pairs, overlap);
+        pair_up(points, target, &transform, pairing, memory, pairs);
+        let (kept, mse) = trim_exactly(points, target, &transform, memory, pairs, overlap);
         let fraction = kept as f64 / points.len() as f64;
         (
             IcpState {
@@ -302,6 +306,11 @@ impl Step {
 /// changed the course of the alignment by 0.05 degrees. A bound that always holds, the
 /// distance to the closest vertex less the longest edge near it, is too weak to spare the
 /// tree: 25% slower.
+///
+/// And a point that has moved only a little since it was last paired by a certified walk
+/// still has the same closest vertex, as far as that walk could tell
+/// ([`Closest::vertex_steady`]): it is paired on that vertex's triangles without a walk, and
+/// when it moved less still, on the one triangle its pair was on ([`Closest::steady`]).
 #[derive(Clone, Copy)]
 struct Memory {
     guess: u32,
@@ -309,6 +318,44 @@ struct Memory {
     /// NaN before the first time.
     at: Vec3,
     distance: f32,
+    /// The triangle its closest point was on then, and how far from `at` it may move with its
+    /// closest vertex still `guess` and with its closest point still on that triangle.
+    triangle: u32,
+    vertex_steady: f32,
+    steady: f32,
+}
+
+/// Kept inside every steady distance, in the normalised frame (where the template region's RMS
+/// radius is one): a thousand times the rounding of its arithmetic, so that a point paired on
+/// its remembered triangle always gets the pair a whole search would give it.
+const STEADY_MARGIN: f32 = 1e-5;
+
+/// What exact pairing has learnt of every scan point of a sample (see [`Memory`]), handed from
+/// one Trimmed ICP run to the next on the same points.
+///
+/// What it holds stays true whatever pose the next run starts from: a guess is only where a
+/// walk starts, and a bound holds wherever the point has moved since. So a run that starts
+/// near where another ended (the polish's hops, the continuation of a hop's trial, the
+/// final convergence) walks from that run's closest vertices and bounds its far points at
+/// once, instead of asking the k-d tree for every point of its first pairing.
+///
+/// With the steady pairs of [`Memory`], measured by cachegrind (deterministic, where the
+/// shared machine's wall clock varied by 20% from minute to minute) on one alignment of
+/// `profile_align`, against the build before, with the same pose to the last digit:
+/// a scan of `bench/align/bench_align.py` 4.42 -> 4.26 G instructions (-4%) and
+/// 38.9 -> 33.2 M L1 data misses (-15%); the 100k-point scan against the ICT head it was
+/// sampled from (`dense-ict`) -21% instructions, -32% misses (wall medians 346 -> 286 ms);
+/// against the built-in template (`dense`) -6% and -23% (these two with the reading of the
+/// meshes counted in).
+#[derive(Clone, Default)]
+pub(crate) struct PairMemory(Vec<Memory>);
+
+impl PairMemory {
+    /// The memory of `count` points, nothing known of those not seen before.
+    fn for_points(&mut self, count: usize) -> &mut [Memory] {
+        self.0.resize(count.max(self.0.len()), Memory::NONE);
+        &mut self.0[..count]
+    }
 }
 
 /// How much of a bound a pair is given: less than all of it, so that rounding never makes a
@@ -320,20 +367,46 @@ impl Memory {
         guess: NO_VERTEX,
         at: Vec3::ZERO,
         distance: f32::NAN,
+        triangle: NO_TRIANGLE,
+        vertex_steady: 0.0,
+        steady: 0.0,
     };
 
     /// The exact pair of the point now at `q`, from the k-d tree (its walk did not certify a
     /// closest vertex), remembered.
     fn pair_by_tree(&mut self, target: &AlignTarget, q: Vec3, scan: u32) -> Pair {
-        let (distance, template, vertex) = target.closest_point(q);
-        self.learn(q, distance, vertex);
-        Pair::exact(distance, scan, template)
+        let found = target.closest_point(q);
+        self.learn(q, &found);
+        Pair::exact(found.distance, scan, found.point)
     }
 
-    fn learn(&mut self, q: Vec3, distance: f32, vertex: u32) {
-        self.guess = vertex;
+    fn learn(&mut self, q: Vec3, found: &Closest) {
+        self.guess = found.vertex;
         self.at = q;
-        self.distance = distance.sqrt();
+        self.distance = found.distance.sqrt();
+        self.triangle = found.triangle;
+        self.vertex_steady = found.vertex_steady;
+        self.steady = found.steady;
+    }
+
+    /// The exact pair of the point now at `q` without a walk, when it has not moved far
+    /// enough from where it was last paired to have another closest vertex: from its
+    /// remembered triangle when that is still the closest, else from the vertex's triangles
+    /// (learnt, so its steady distances are then measured from `q`).
+    fn steady_pair(&mut self, target: &AlignTarget, q: Vec3) -> Option<(f32, Vec3)> {
+        let moved = q.distance(self.at) + STEADY_MARGIN;
+        if moved < self.steady {
+            return Some(target.closest_known(self.guess, self.triangle, q));
+        }
+        if moved < self.vertex_steady {
+            // Still inside the ball where `guess` is the closest vertex: so is the ball about
+            // `q` of what is left of its radius.
+            let left = self.vertex_steady - q.distance(self.at);
+            let found = target.closest_around(self.guess, q, left);
+            self.learn(q, &found);
+            return Some((found.distance, found.point));
+        }
+        None
     }
 
     /// The lower bound of the squared distance from `q` to the template, when there is one.
@@ -379,16 +452,21 @@ fn pair_up(
         let q = place(p);
         let scan = i as u32;
         match pairing {
-            Pairing::Exact => match target.certified_closest_point(q, memory.guess) {
-                Some((distance, template, vertex)) => {
-                    memory.learn(q, distance, vertex);
-                    Pair::exact(distance, scan, template)
+            Pairing::Exact => {
+                if let Some((distance, template)) = memory.steady_pair(target, q) {
+                    return Pair::exact(distance, scan, template);
                 }
-                None => match memory.bound(q) {
-                    Some(bound) => Pair::bounded(bound, scan),
-                    None => memory.pair_by_tree(target, q, scan),
-                },
-            },
+                match target.certified_closest_point(q, memory.guess) {
+                    Some(found) => {
+                        memory.learn(q, &found);
+                        Pair::exact(found.distance, scan, found.point)
+                    }
+                    None => match memory.bound(q) {
+                        Some(bound) => Pair::bounded(bound, scan),
+                        None => memory.pair_by_tree(target, q, scan),
+                    },
+                }
+            }
             Pairing::Approximate => {
                 let (distance, vertex) = close(&target.tree, q);
                 Pair::exact(distance, scan, target.points[vertex as usize])
@@ -613,6 +691,65 @@ mod tests {
             (mse - exact_mse).abs() <= 1e-6 * exact_mse,
             "{mse} against {exact_mse}"
         );
+    }
+
+    #[test]
+    fn a_run_that_starts_from_another_runs_memory_ends_where_a_fresh_one_does() {
+        // Scan points on and off the bumpy sheets (a fifth of them far above), a first run,
+        // then a second from a pose turned and shifted from where the first ended: with the
+        // first's memory it pairs, and so ends, as a fresh run does.
+        let (target, mut random) = super::super::target::tests::folded_sheets();
+        let points: Vec<Vec3> = target
+            .points
+            .iter()
+            .step_by(2)
+            .enumerate()
+            .map(|(i, &p)| {
+                let lift = if i % 5 == 0 {
+                    0.5
+                } else {
+                    0.02 * (random() - 0.5)
+                };
+                p + Vec3::new(0.0, 0.0, lift)
+            })
+            .collect();
+        let overlap = Overlap::Automatic { min: 0.7 };
+        let start = Similarity::new(glam::DQuat::from_rotation_y(0.05), 1.02, glam::DVec3::ZERO);
+        let run = |from: Similarity, memory: &mut PairMemory| {
+            trimmed_icp(
+                &points,
+                &target,
+                from,
+                overlap,
+                Pairing::Exact,
+                30,
+                1e-3,
+                true,
+                memory,
+            )
+        };
+        let mut memory = PairMemory::default();
+        let first = run(start, &mut memory);
+        assert!(
+            memory.0.iter().any(|m| m.steady > 0.0),
+            "nothing steady was learnt"
+        );
+        let t = first.transform;
+        let hop = Similarity::new(
+            (glam::DQuat::from_rotation_x(0.04) * t.rotation).normalize(),
+            t.scale * 0.98,
+            t.translation + glam::DVec3::new(0.01, 0.0, 0.0),
+        );
+        let carried = run(hop, &mut memory);
+        let fresh = run(hop, &mut PairMemory::default());
+        assert_eq!(carried.iterations, fresh.iterations);
+        assert!(
+            (carried.objective - fresh.objective).abs() <= 1e-6 * fresh.objective,
+            "{} against {}",
+            carried.objective,
+            fresh.objective
+        );
+        assert!(carried.transform.rotation_degrees_to(&fresh.transform) < 1e-4);
     }
 
     #[test]
