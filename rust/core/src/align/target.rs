@@ -463,45 +463,11 @@ pub(crate) mod tests {
     /// walk certifies many of them.
     #[test]
     fn walks_find_the_closest_vertex_the_tree_finds() {
-        let n = 12u32;
-        let mut points = Vec::new();
-        for sheet in 0..2 {
-            for i in 0..n * n {
-                let (x, y) = ((i % n) as f32, (i / n) as f32);
-                let z = sheet as f32 * (0.2 + 0.4 * x);
-                points.push(Vec3::new(x + 0.3 * sheet as f32, y, z));
-            }
-        }
-        let mut triangles = Vec::new();
-        for sheet in 0..2 {
-            let o = sheet * n * n;
-            for i in (0..(n - 1) * n).filter(|i| i % n != n - 1) {
-                triangles.push([o + i, o + i + 1, o + i + n + 1]);
-                triangles.push([o + i, o + i + n + 1, o + i + n]);
-            }
-        }
-        // The fold: the sheets' first columns joined.
-        for j in 0..n - 1 {
-            let (a, b) = (j * n, (j + 1) * n);
-            triangles.push([a, b, n * n + a]);
-            triangles.push([b, n * n + b, n * n + a]);
-        }
-        let mesh = Mesh::from_triangles(points, &triangles).unwrap();
-        let target = AlignTarget::from_mesh(&mesh, None).unwrap();
-        let mut state = 12345u64;
-        let mut random = move || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let target = folded_sheets(0.0);
+        let mut random = random_numbers(12345);
         let (mut walked, mut guess) = (0, NO_VERTEX);
         for _ in 0..20_000 {
-            let raw = Vec3::new(
-                random() * 14.0 - 1.0,
-                random() * 14.0 - 1.0,
-                random() * 3.0 - 1.0,
-            );
+            let raw = around_the_sheets(&mut random);
             let p = target.normalisation.forward.apply(raw);
             let tree = target.closest_point(p);
             let Closest {
@@ -522,15 +488,15 @@ pub(crate) mod tests {
         assert!(walked > 4_000, "only {walked} walks certified");
     }
 
-    /// The folded sheets of the test above, as a target, with a random number source.
-    pub(crate) fn folded_sheets() -> (AlignTarget, impl FnMut() -> f32) {
+    /// Two sheets joined along one side (a fold), a fifth of an edge apart there and opening
+    /// up away from it, with bumps of height `bump` on the first.
+    pub(crate) fn folded_sheets(bump: f32) -> AlignTarget {
         let n = 12u32;
         let mut points = Vec::new();
         for sheet in 0..2 {
             for i in 0..n * n {
                 let (x, y) = ((i % n) as f32, (i / n) as f32);
-                // Bumpy, so that the closest triangle changes from place to place.
-                let z = sheet as f32 * (0.2 + 0.4 * x) + 0.3 * (x * 1.3).sin() * (y * 0.9).cos();
+                let z = sheet as f32 * (0.2 + 0.4 * x) + bump * (x * 1.3).sin() * (y * 0.9).cos();
                 points.push(Vec3::new(x + 0.3 * sheet as f32, y, z));
             }
         }
@@ -542,35 +508,47 @@ pub(crate) mod tests {
                 triangles.push([o + i, o + i + n + 1, o + i + n]);
             }
         }
+        // The fold: the sheets' first columns joined.
         for j in 0..n - 1 {
             let (a, b) = (j * n, (j + 1) * n);
             triangles.push([a, b, n * n + a]);
             triangles.push([b, n * n + b, n * n + a]);
         }
         let mesh = Mesh::from_triangles(points, &triangles).unwrap();
-        let mut state = 987_654_321u64;
-        let random = move || {
+        AlignTarget::from_mesh(&mesh, None).unwrap()
+    }
+
+    /// A random point in a box around [`folded_sheets`], in the sheets' own units.
+    fn around_the_sheets(random: &mut impl FnMut() -> f32) -> Vec3 {
+        Vec3::new(
+            random() * 14.0 - 1.0,
+            random() * 14.0 - 1.0,
+            random() * 3.0 - 1.0,
+        )
+    }
+
+    /// Uniform numbers in [0, 1) from a linear congruential generator seeded with `seed`.
+    pub(crate) fn random_numbers(seed: u64) -> impl FnMut() -> f32 {
+        let mut state = seed;
+        move || {
             state = state
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
             (state >> 40) as f32 / (1u64 << 24) as f32
-        };
-        (AlignTarget::from_mesh(&mesh, None).unwrap(), random)
+        }
     }
 
     #[test]
     fn a_query_moved_less_than_its_steady_distances_keeps_its_pair() {
         // Pair a point by a certified walk, move it a random way by up to (and nearly) each of
         // its steady distances, and pair it again as the shortcut would: the tree's pair.
-        let (target, mut random) = folded_sheets();
+        // Bumpy, so that the closest triangle changes from place to place.
+        let target = folded_sheets(0.3);
+        let mut random = random_numbers(987_654_321);
         let unit = target.normalisation.forward.scale as f32;
         let (mut by_triangle, mut by_vertex) = (0, 0);
         for _ in 0..20_000 {
-            let raw = Vec3::new(
-                random() * 14.0 - 1.0,
-                random() * 14.0 - 1.0,
-                random() * 3.0 - 1.0,
-            );
+            let raw = around_the_sheets(&mut random);
             let p = target.normalisation.forward.apply(raw);
             let start = target.closest_point(p).vertex;
             let Some(found) = target.certified_closest_point(p, start) else {

@@ -698,7 +698,8 @@ mod tests {
         // Scan points on and off the bumpy sheets (a fifth of them far above), a first run,
         // then a second from a pose turned and shifted from where the first ended: with the
         // first's memory it pairs, and so ends, as a fresh run does.
-        let (target, mut random) = super::super::target::tests::folded_sheets();
+        let target = super::super::target::tests::folded_sheets(0.3);
+        let mut random = super::super::target::tests::random_numbers(987_654_321);
         let points: Vec<Vec3> = target
             .points
             .iter()
