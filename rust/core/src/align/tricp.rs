@@ -326,8 +326,9 @@ struct Memory {
 }
 
 /// Kept inside every steady distance, in the normalised frame (where the template region's RMS
-/// radius is one): a thousand times the rounding of its arithmetic, so that a point paired on
-/// its remembered triangle always gets the pair a whole search would give it.
+/// radius is one): far above the rounding of its arithmetic (single precision at coordinates of
+/// order one, about 1e-7), so that a point paired on its remembered triangle always gets the
+/// pair a whole search would give it.
 const STEADY_MARGIN: f32 = 1e-5;
 
 /// What exact pairing has learnt of every scan point of a sample (see [`Memory`]), handed from
@@ -341,7 +342,7 @@ const STEADY_MARGIN: f32 = 1e-5;
 ///
 /// With the steady pairs of [`Memory`], measured by cachegrind (deterministic, where the
 /// shared machine's wall clock varied by 20% from minute to minute) on one alignment of
-/// `profile_align`, against the build before, with the same pose to the last digit:
+/// `profile_align`, against the build before, with the same pose to within 1e-15:
 /// a scan of `bench/align/bench_align.py` 4.42 -> 4.26 G instructions (-4%) and
 /// 38.9 -> 33.2 M L1 data misses (-15%); the 100k-point scan against the ICT head it was
 /// sampled from (`dense-ict`) -21% instructions, -32% misses (wall medians 346 -> 286 ms);
