@@ -125,7 +125,7 @@ const MAX_WALK: usize = 8;
 struct Walked {
     distance: f32,
     vertex: u32,
-    steady: f32,
+    vertex_steady: f32,
 }
 
 impl Neighbourhoods {
@@ -281,7 +281,7 @@ impl AlignTarget {
     /// tell.
     pub(crate) fn certified_closest_point(&self, p: Vec3, guess: u32) -> Option<Closest> {
         let walked = self.walk(p, guess)?;
-        Some(self.closest_point_around(p, walked.vertex, walked.distance, walked.steady))
+        Some(self.closest_point_around(p, walked.vertex, walked.distance, walked.vertex_steady))
     }
 
     /// The closest vertex to `p`, by walking from `guess`, when the walk's end is certainly
@@ -308,11 +308,11 @@ impl AlignTarget {
                 // (runner-up - m) from every other one, the nearest outside the
                 // neighbourhood being at least (clearance - own) away.
                 let runner_up = nearest_distance.sqrt().min(clearance - own);
-                let steady = (runner_up - own) / 2.0;
+                let vertex_steady = (runner_up - own) / 2.0;
                 return clear.then_some(Walked {
                     distance,
                     vertex,
-                    steady,
+                    vertex_steady,
                 });
             }
             (vertex, distance) = (nearest, nearest_distance);
@@ -489,7 +489,7 @@ pub(crate) mod tests {
     }
 
     /// Two sheets joined along one side (a fold), a fifth of an edge apart there and opening
-    /// up away from it, with bumps of height `bump` on the first.
+    /// up away from it, both with bumps of height `bump`.
     pub(crate) fn folded_sheets(bump: f32) -> AlignTarget {
         let n = 12u32;
         let mut points = Vec::new();

@@ -395,15 +395,14 @@ impl Memory {
     /// remembered triangle when that is still the closest, else from the vertex's triangles
     /// (learnt, so its steady distances are then measured from `q`).
     fn steady_pair(&mut self, target: &AlignTarget, q: Vec3) -> Option<(f32, Vec3)> {
-        let moved = q.distance(self.at) + STEADY_MARGIN;
-        if moved < self.steady {
+        let moved = q.distance(self.at);
+        if moved + STEADY_MARGIN < self.steady {
             return Some(target.closest_known(self.guess, self.triangle, q));
         }
-        if moved < self.vertex_steady {
+        if moved + STEADY_MARGIN < self.vertex_steady {
             // Still inside the ball where `guess` is the closest vertex: so is the ball about
             // `q` of what is left of its radius.
-            let left = self.vertex_steady - q.distance(self.at);
-            let found = target.closest_around(self.guess, q, left);
+            let found = target.closest_around(self.guess, q, self.vertex_steady - moved);
             self.learn(q, &found);
             return Some((found.distance, found.point));
         }
