@@ -100,13 +100,19 @@ def test_the_surface_fit_moves_markers_between_the_fiducials_only(
 def test_a_scan_wound_the_other_way_gets_the_same_markers(
     james: fidmark.Mesh, james_estimate: fidmark.Estimate
 ) -> None:
-    # The surface fit compares the scan's normals with the template's: they must point out
-    # whichever way the scan's triangles are wound (before they were not, and the fit left
-    # james's jaw line 8.6 mm from where it puts it).
+    # The cleanup keeps the same triangles and fills the same holes (its border strips and
+    # hole patches once depended on which way the border loops ran), so the alignment is the
+    # same. The surface fit compares the scan's normals with the template's: they must point
+    # out whichever way the triangles are wound (before they did not, and the fit left
+    # james's jaw line 8.6 mm from where it puts it). What is left is rounding: curvature
+    # and normals summed over corners in another order.
     triangles = james.triangles
     flipped = fidmark.estimate(james.positions, triangles[:, ::-1].copy(), markers="ibug68")
+    assert flipped.transform["rotation"] == james_estimate.transform["rotation"]
+    fiducials = np.linalg.norm(flipped.fiducials.positions - james_estimate.fiducials.positions, axis=1)
+    assert fiducials.max() < 0.01  # mm
     moved = np.linalg.norm(flipped.markers.positions - james_estimate.markers.positions, axis=1)
-    assert moved.max() < 1.5  # mm
+    assert moved.max() < 0.1  # mm
 
 
 def test_an_edited_template_moves_the_estimate(james: fidmark.Mesh, tmp_path: Path) -> None:

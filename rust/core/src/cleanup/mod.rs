@@ -359,6 +359,15 @@ pub struct Cleaned {
 pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupError> {
     options.check()?;
     let mut work = Work::from_mesh(mesh);
+    // The steps that walk the border (strips, holes) go along its faces' orientation, and
+    // where a loop starts and which way it runs decides between necks and triangulations that
+    // come out alike: james wound the other way lost 129 triangles to strips instead of 94,
+    // and its fiducials moved by up to 0.7 mm. A scan does not choose its winding, so the
+    // steps see the triangles wound outward, and the input's winding is given back at the end.
+    let inward = work.wound_inward();
+    if inward {
+        work.turn_round();
+    }
     let mut report = CleanupReport {
         input_vertices: mesh.vertex_count(),
         input_triangles: mesh.triangle_count(),
@@ -435,7 +444,7 @@ pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupEr
         found: isolated,
         triangles_removed: 0,
     });
-    finish(mesh, work, report)
+    finish(mesh, work, report, inward)
 }
 
 /// The vertices of the triangles `keep` drops.
@@ -447,11 +456,13 @@ fn vertices_removed<'a>(work: &'a Work, keep: &'a [bool]) -> impl Iterator<Item 
         .flat_map(|(t, _)| *t)
 }
 
-/// Drops unused vertices, builds the clean mesh, its normals, maps and final counts.
+/// Drops unused vertices, builds the clean mesh, its normals, maps and final counts. With
+/// `inward`, the steps worked on the triangles turned round, and they are turned back.
 fn finish(
     input: &Mesh,
     mut work: Work,
     mut report: CleanupReport,
+    inward: bool,
 ) -> Result<Cleaned, CleanupError> {
     // The final counts read the working mesh's topology (kept up to date by every step,
     // the hole filler included): dropping the unused vertices changes none of them. The
@@ -460,6 +471,10 @@ fn finish(
     let (counts, built) = rayon::join(
         || OutputCounts::of(&topology),
         || -> Result<_, CleanupError> {
+            // The counts do not depend on the winding: the triangles can be turned back.
+            if inward {
+                work.turn_round();
+            }
             let vertex_origin = unreferenced::compact(&mut work);
             let mesh = work.to_mesh().map_err(CleanupError::Internal)?;
             let normals = normals::vertex_normals(mesh.positions(), mesh.triangles());

@@ -2,7 +2,7 @@
 
 use std::sync::OnceLock;
 
-use glam::{Vec2, Vec3};
+use glam::{DVec3, Vec2, Vec3};
 
 use super::NEW;
 use crate::error::MeshError;
@@ -102,6 +102,40 @@ impl Work {
         self.triangle_origin.push(NEW);
         if let Some(all) = &mut self.uvs {
             all.push(uvs);
+        }
+    }
+
+    /// Whether the triangles, taken together, are wound inward: their area normals point
+    /// toward the middle of the scan (the mean of the triangles' centroids) rather than away
+    /// from it, so that the volume they sweep with it is negative. A face scan's middle lies
+    /// behind the face, a head's inside it. In f64, where a triangle's centroid and normal
+    /// come out the same, up to sign, whichever way it is wound.
+    pub fn wound_inward(&self) -> bool {
+        let corners = |t: &[u32; 3]| t.map(|v| self.positions[v as usize].as_dvec3());
+        let count = self.triangles.len().max(1) as f64;
+        let middle = self
+            .triangles
+            .iter()
+            .map(|t| corners(t).into_iter().sum::<DVec3>() / 3.0)
+            .sum::<DVec3>()
+            / count;
+        let volume: f64 = self
+            .triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = corners(t);
+                ((a + b + c) / 3.0 - middle).dot((b - a).cross(c - a))
+            })
+            .sum();
+        volume < 0.0
+    }
+
+    /// Winds every triangle the other way round (its UVs with it).
+    pub fn turn_round(&mut self) {
+        self.topology = OnceLock::new();
+        self.triangles.iter_mut().for_each(|t| t.swap(1, 2));
+        if let Some(uvs) = &mut self.uvs {
+            uvs.iter_mut().for_each(|uv| uv.swap(1, 2));
         }
     }
 
