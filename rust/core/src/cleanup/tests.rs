@@ -1147,14 +1147,8 @@ fn reversed(scan: &Scan) -> Scan {
     turned
 }
 
-/// A triangle as its corners from the smallest on, wound the way `reversed` turned it.
-fn as_reversed(t: [u32; 3]) -> [u32; 3] {
-    let [a, b, c] = t;
-    let turned = [a, c, b];
-    let first = (0..3).min_by_key(|&k| turned[k]).expect("three corners");
-    [0, 1, 2].map(|k| turned[(first + k) % 3])
-}
-
+/// A triangle as its corners from the smallest on: the same triangle, wound the same way,
+/// whichever corner it was listed from.
 fn from_smallest(t: [u32; 3]) -> [u32; 3] {
     let first = (0..3).min_by_key(|&k| t[k]).expect("three corners");
     [0, 1, 2].map(|k| t[(first + k) % 3])
@@ -1186,7 +1180,8 @@ fn assert_cleans_the_same_either_way(mesh: &Mesh, turned: &Mesh, scale: f32) {
     let (ta, tb) = (a.mesh.triangles(), b.mesh.triangles());
     assert_eq!(ta.len(), tb.len());
     for (&t, &u) in ta.iter().zip(tb) {
-        assert_eq!(as_reversed(t), from_smallest(u));
+        let [a, b, c] = t;
+        assert_eq!(from_smallest([a, c, b]), from_smallest(u));
     }
 }
 
