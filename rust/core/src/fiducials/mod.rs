@@ -104,14 +104,20 @@ enum Rule {
     },
     /// The most posterior point of the midline profile.
     Deepest,
-    /// A corner or junction: among the most concave points (the [`CONCAVE_SHARE`] of lowest
-    /// mean curvature), the one farthest `toward` a side when the definition names one (the
-    /// mouth corner is the fissure's most lateral point, the subnasale the top of the
-    /// lip's junction with the columella), else the most concave.
-    Concave {
-        midline: bool,
-        toward: Option<Toward>,
-    },
+    /// A corner or junction, by its concavity (lowest mean curvature): see [`Pick`].
+    Concave { midline: bool, pick: Pick },
+}
+
+/// Which of its concave points a [`Rule::Concave`] takes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Pick {
+    /// Among the most concave points (the [`CONCAVE_SHARE`]), the one farthest toward a side,
+    /// when the definition names one: the mouth corner is the fissure's most lateral point,
+    /// the subnasale the top of the lip's junction with the columella.
+    Farthest(Toward),
+    /// The most concave point, leaning toward a side: a candidate `softness` farther that way
+    /// weighs as much more as one [`CONCAVITY_SOFTNESS`] of concavity does.
+    MostConcave(Toward),
 }
 
 /// The side a [`Rule::Concave`] point lies toward, and how strongly: `softness` is how much
@@ -139,9 +145,9 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
         midline: false,
         facing: true,
     };
-    let concave = |midline, toward| Rule::Concave { midline, toward };
+    let concave = |midline, pick| Rule::Concave { midline, pick };
     let toward = |direction, softness| {
-        Some(Toward {
+        Pick::Farthest(Toward {
             direction,
             softness,
         })
@@ -182,7 +188,28 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
         "sn" => (concave(true, toward(UP, SUBNASALE_SOFTNESS)), 0.006),
         "en_L" => (concave(false, medially_down(-LEFT)), 0.009),
         "en_R" => (concave(false, medially_down(LEFT)), 0.009),
-        "ex_L" | "ex_R" => (concave(false, None), 0.009),
+        // The outer eye corner is the most concave point, leaning down. The upper lid's crease
+        // above it is concave too, and at times more so: on 7 of 60 synthetic scans (actors
+        // 0-9 of seeds 0 and 1) an outer corner was found 7-13 mm off, most of them 5-10 mm
+        // up, on the crease. Leaning down by one e-fold per 2 mm (against the concavity's
+        // own, 5% of its spread): synthetic headline 3.284 -> 3.227% (points 36/45 2.77/2.66
+        // -> 2.67/2.53 mm), 3.467 -> 3.404% on 30 scans of other identities (seed 1; points
+        // 36/45 3.59/2.77 -> 3.03/2.84 mm), james unchanged. One
+        // e-fold per 4 or 8 mm: 3.242 / 3.264% and 3.410 / 3.467%. Among the most concave,
+        // farthest down (the inner corner's pick, 6 mm): the lower lid's fold took the point,
+        // 3.52% (james 4.37%); the lean toward the temple instead, 4.17%; a Gaussian prior
+        // about the sphere's centre (3 or 4.5 mm): 3.245 / 3.264%, other identities 3.52 /
+        // 3.49%.
+        "ex_L" | "ex_R" => (
+            concave(
+                false,
+                Pick::MostConcave(Toward {
+                    direction: -UP,
+                    softness: EXOCANTHION_DOWN_SOFTNESS,
+                }),
+            ),
+            0.009,
+        ),
         // A smile widens the mouth past an 8 mm sphere's reach (its corners were found 3 mm
         // medial); 10 mm: synthetic headline 4.44 -> 4.23% (mild smile 4.71 -> 4.27%),
         // james 4.32 -> 4.34%; 12 mm reached the cheek (4.38%, james 4.77%).
@@ -243,6 +270,9 @@ const SIDE_SOFTNESS: f32 = 0.002;
 /// 3.90 -> 3.89% (point 33 1.72 -> 1.37 mm, the nostrils' 31 and 35 0.2 mm worse). On the
 /// first 30 scans 1 and 0.3 mm gave 3.48 and 3.49% against 3.42%.
 const SUBNASALE_SOFTNESS: f32 = 0.0005;
+
+/// The softness of the outer eye corner's lean down (see [`rule_of`]).
+const EXOCANTHION_DOWN_SOFTNESS: f32 = 0.002;
 
 /// The softness of the inner eye corner's lean toward the midline (see [`rule_of`]).
 const CANTHUS_SIDE_SOFTNESS: f32 = 0.006;
@@ -574,15 +604,21 @@ impl Search<'_> {
                 let back = -self.frame.direction(FORWARD);
                 self.weigh(&candidates, &edges, |v| self.height(v, back))
             }
-            Rule::Concave { toward: None, .. } => {
+            Rule::Concave {
+                pick: Pick::MostConcave(toward),
+                ..
+            } => {
                 let (share, spread) = concavity_scale(&candidates, &edges, concavity);
                 let softness = CONCAVITY_SOFTNESS * spread;
+                let side = self.frame.direction(toward.direction);
+                let side_softness = self.frame.radius(toward.softness);
                 self.weigh(&candidates, &edges, |v| {
-                    (share - concavity[v as usize]) / softness
+                    let out = (self.position(v) - self.centre).dot(side);
+                    (share - concavity[v as usize]) / softness + out / side_softness
                 })
             }
             Rule::Concave {
-                toward: Some(toward),
+                pick: Pick::Farthest(toward),
                 ..
             } => {
                 let (share, spread) = concavity_scale(&candidates, &edges, concavity);
