@@ -1108,10 +1108,10 @@ fn a_stray_island_far_from_the_origin_does_not_refuse_the_scan() {
 
 // ---------------------------------------------------------------- all at once, real scans
 
-#[test]
-fn every_defect_at_once_on_the_ict_head() {
-    let Some(mut scan) = ict_head() else { return };
-    let rng = &mut Lcg(42);
+/// The ICT head with holes punched and every defect injected, drawn from `seed`.
+fn ict_head_with_every_defect(seed: u64) -> Option<Scan> {
+    let mut scan = ict_head()?;
+    let rng = &mut Lcg(seed);
     // Holes first: they only take true faces away. Then the defects.
     punch_holes(&mut scan, 5, 2, rng);
     inject_spikes(&mut scan, 8, rng);
@@ -1122,6 +1122,14 @@ fn every_defect_at_once_on_the_ict_head() {
     inject_islands(&mut scan, 10, rng);
     inject_duplicates(&mut scan, 20, rng);
     inject_unreferenced(&mut scan, 15);
+    Some(scan)
+}
+
+#[test]
+fn every_defect_at_once_on_the_ict_head() {
+    let Some(scan) = ict_head_with_every_defect(42) else {
+        return;
+    };
     let loops_before = scan.topology().boundary_loops().len();
     let outcome = run(&scan, &CleanupOptions::default());
     let report = &outcome.cleaned.report;
@@ -1187,14 +1195,9 @@ fn assert_cleans_the_same_either_way(mesh: &Mesh, turned: &Mesh, scale: f32) {
 
 #[test]
 fn the_cleanup_does_not_depend_on_the_winding() {
-    let Some(mut scan) = ict_head() else { return };
-    let rng = &mut Lcg(7);
-    punch_holes(&mut scan, 5, 2, rng);
-    inject_spikes(&mut scan, 8, rng);
-    inject_border_strips(&mut scan, 3, 4, rng);
-    inject_fins(&mut scan, 8, rng);
-    inject_pyramids(&mut scan, 8, rng);
-    inject_islands(&mut scan, 10, rng);
+    let Some(scan) = ict_head_with_every_defect(7) else {
+        return;
+    };
     assert_cleans_the_same_either_way(&scan.mesh(), &reversed(&scan).mesh(), scan.mean_edge());
 }
 
