@@ -115,8 +115,9 @@ enum Pick {
     /// when the definition names one: the mouth corner is the fissure's most lateral point,
     /// the subnasale the top of the lip's junction with the columella.
     Farthest(Toward),
-    /// The most concave point, leaning toward a side: a candidate `softness` farther that way
-    /// weighs as much more as one [`CONCAVITY_SOFTNESS`] of concavity does.
+    /// The most concave point, leaning toward a side: a candidate weighs e times more for each
+    /// `softness` it lies farther that way, as it does for each [`CONCAVITY_SOFTNESS`] share
+    /// of the sphere's spread of concavity it is more concave.
     MostConcave(Toward),
 }
 
@@ -146,7 +147,7 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
         facing: true,
     };
     let concave = |midline, pick| Rule::Concave { midline, pick };
-    let toward = |direction, softness| {
+    let farthest_toward = |direction, softness| {
         Pick::Farthest(Toward {
             direction,
             softness,
@@ -165,8 +166,9 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
     // inner corners 2.53/5.13 -> 2.16/4.94%, its lids warped down with them). Leaning half
     // as much down gave 3.61% on the first 30 synthetic scans, twice as much 3.65%, against
     // 3.60%.
-    let medially_down = |medial: Vec3| toward((medial - UP).normalize(), CANTHUS_SIDE_SOFTNESS);
-    let farthest = |direction| toward(direction, SIDE_SOFTNESS);
+    let medially_down =
+        |medial: Vec3| farthest_toward((medial - UP).normalize(), CANTHUS_SIDE_SOFTNESS);
+    let farthest = |direction| farthest_toward(direction, SIDE_SOFTNESS);
     Some(match name {
         "prn" => (Rule::NoseTip, 0.0),
         "g" => (forward(true), 0.012),
@@ -185,7 +187,10 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
         "n" => (Rule::Deepest, 0.012),
         "sto" => (Rule::Deepest, 0.005),
         "sl" => (Rule::Deepest, 0.007),
-        "sn" => (concave(true, toward(UP, SUBNASALE_SOFTNESS)), 0.006),
+        "sn" => (
+            concave(true, farthest_toward(UP, SUBNASALE_SOFTNESS)),
+            0.006,
+        ),
         "en_L" => (concave(false, medially_down(-LEFT)), 0.009),
         "en_R" => (concave(false, medially_down(LEFT)), 0.009),
         // The outer eye corner is the most concave point, leaning down. The upper lid's crease
@@ -194,12 +199,12 @@ fn rule_of(name: &str) -> Option<(Rule, f32)> {
         // up, on the crease. Leaning down by one e-fold per 2 mm (against the concavity's
         // own, 5% of its spread): synthetic headline 3.284 -> 3.227% (points 36/45 2.77/2.66
         // -> 2.67/2.53 mm), 3.467 -> 3.404% on 30 scans of other identities (seed 1; points
-        // 36/45 3.59/2.77 -> 3.03/2.84 mm), james unchanged. One
-        // e-fold per 4 or 8 mm: 3.242 / 3.264% and 3.410 / 3.467%. Among the most concave,
-        // farthest down (the inner corner's pick, 6 mm): the lower lid's fold took the point,
-        // 3.52% (james 4.37%); the lean toward the temple instead, 4.17%; a Gaussian prior
-        // about the sphere's centre (3 or 4.5 mm): 3.245 / 3.264%, other identities 3.52 /
-        // 3.49%.
+        // 36/45 3.59/2.77 -> 3.03/2.84 mm), james unchanged. One e-fold per 4 or 8 mm:
+        // 3.242 / 3.264% and 3.410 / 3.467%; per 1 mm 3.213 / 3.369%, the eye corners as at
+        // 2 mm. Among the most concave, farthest down (the inner corner's pick, 6 mm): the
+        // lower lid's fold took the point, 3.52% (james 4.37%); the lean toward the temple
+        // instead, 4.17%; a Gaussian prior about the sphere's centre (3 or 4.5 mm): 3.245 /
+        // 3.264%, other identities 3.52 / 3.49%.
         "ex_L" | "ex_R" => (
             concave(
                 false,
