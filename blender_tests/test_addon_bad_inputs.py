@@ -156,6 +156,19 @@ def test_the_operator_refuses_an_unknown_marker_set_and_changes_nothing(addon):
     refuse_in_a_scene(bpy.context.object, r"no marker set 'nope' \(it has: mocap, ibug68\)")
 
 
+def assert_empties_at(addon, scan, expected, factor: float) -> dict:
+    """The operator's empties on `scan` are the `expected` markers (fidmark.Points), `factor`
+    times further out in the scan's own coordinates; returns them by name."""
+    empties = {e.name: e for e in addon.results.result_collection(scan).objects
+               if e.type == "EMPTY"}
+    assert sorted(empties) == sorted(expected.names)
+    bpy.context.view_layer.update()
+    to_local = scan.matrix_world.inverted()
+    local = np.array([to_local @ empties[n].matrix_world.translation for n in expected.names])
+    bad_inputs.assert_same_markers_scaled(expected.positions, local, factor)
+    return empties
+
+
 def test_the_operator_on_a_face_1000x_too_big(addon, scan_from_file, neutral_obj):
     """Not bad input: the markers land where they do on the face in its own units, 1000x
     further out, and the empties are 1000x bigger (their size is a size on the face)."""
@@ -167,16 +180,27 @@ def test_the_operator_on_a_face_1000x_too_big(addon, scan_from_file, neutral_obj
     bpy.context.scene.fidmark.marker_size = 0.004
     bpy.ops.fidmark.estimate_markers()
 
-    expected = fidmark.estimate(face).markers
-    empties = {e.name: e for e in addon.results.result_collection(scan).objects
-               if e.type == "EMPTY"}
-    assert sorted(empties) == sorted(expected.names)
-    bpy.context.view_layer.update()
-    to_local = scan.matrix_world.inverted()
-    local = np.array([to_local @ empties[n].matrix_world.translation for n in expected.names])
-    bad_inputs.assert_same_markers_scaled(expected.positions, local, TOO_BIG)
+    empties = assert_empties_at(addon, scan, fidmark.estimate(face).markers, TOO_BIG)
     # 4 mm on a face in 10 µm units (ICT is in centimetres): about 400 units.
     assert 300 < next(iter(empties.values())).empty_display_size < 500
+
+
+def test_the_operator_on_a_face_wound_every_which_way(addon, scan_from_file, neutral_obj):
+    """Not bad input either: a third of the scan's faces turned round in Blender (as merged
+    scans come, their normals pointing in) get the markers the scan gets as it was."""
+    import bmesh
+
+    scan = scan_from_file(neutral_obj)
+    expected = fidmark.estimate(addon.transfer.to_fidmark(scan.data)).markers
+    mesh = bmesh.new()
+    mesh.from_mesh(scan.data)
+    picks = np.random.default_rng(3).random(len(mesh.faces)) < 1 / 3
+    bmesh.ops.reverse_faces(mesh, faces=[f for f, p in zip(mesh.faces, picks) if p])
+    mesh.to_mesh(scan.data)
+    mesh.free()
+    scan.data.update()
+    bpy.ops.fidmark.estimate_markers()
+    assert_empties_at(addon, scan, expected, 1.0)
 
 
 # --- the headless command -------------------------------------------------------------------
@@ -221,6 +245,19 @@ def test_the_headless_command_fails_each_bad_scan_and_finishes_the_rest(
     assert [m["name"] for m in report["markers"]] == expected.names
     bad_inputs.assert_same_markers_scaled(expected.positions,
                                           [m["position"] for m in report["markers"]], TOO_BIG)
+
+
+def test_the_headless_command_on_a_face_wound_every_which_way(addon, neutral_obj, tmp_path):
+    face = fidmark.load(neutral_obj)
+    wound = bad_inputs.wound_every_which_way(Arrays.of_mesh(face))
+    path = tmp_path / "wound.ply"
+    fidmark.Mesh(**wound.kwargs()).save(path)
+    assert addon.batch.command([str(path), "--out", str(tmp_path / "out")]) == 0
+    report = json.loads((tmp_path / "out" / "wound.json").read_text())
+    expected = fidmark.estimate(face).markers
+    assert [m["name"] for m in report["markers"]] == expected.names
+    bad_inputs.assert_same_markers_scaled(expected.positions,
+                                          [m["position"] for m in report["markers"]], 1.0)
 
 
 def test_python_dash_m_exits_with_the_status(tmp_path):

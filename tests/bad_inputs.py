@@ -33,6 +33,8 @@ What each layer is handed, and what fidmark says (x: refused with the message; o
     not a face (a sphere)         x      x    x   x        x         does not look like a face
     moved 10^7 edges off origin   x      x    x   x        x         lies far from the origin
     a face 1000x too big          ok     ok   ok  ok       ok        (same markers, 1000x)
+    a third of its faces wound    ok     ok   ok  ok       ok        (same markers)
+      the other way
 
     arrays (Python only)          wrong dtypes and shapes of every argument, one by one
                                   (ARRAY_CASES); odd but valid layouts give the same mesh
@@ -322,6 +324,17 @@ TOO_BIG = 1000.0
 def scaled(arrays: Arrays, factor: float) -> Arrays:
     return Arrays(arrays.positions * np.float32(factor), arrays.loop_start, arrays.loop_total,
                   arrays.corner_vert)
+
+
+def wound_every_which_way(arrays: Arrays, share: float = 1 / 3, seed: int = 3) -> Arrays:
+    """The scan with about `share` of its faces wound the other way round (their corners
+    listed backwards from the first), as a scan merged from several views can come: the
+    cleanup turns them to agree with the rest, and the markers are the same."""
+    corners = arrays.corner_vert.copy()
+    turned = np.flatnonzero(np.random.default_rng(seed).random(len(arrays.loop_start)) < share)
+    for start, total in zip(arrays.loop_start[turned], arrays.loop_total[turned]):
+        corners[start + 1:start + total] = corners[start + 1:start + total][::-1].copy()
+    return Arrays(arrays.positions, arrays.loop_start, arrays.loop_total, corners)
 
 
 # "The same markers" allows for fidmark's own noise: scaling by 1000 rounds every coordinate

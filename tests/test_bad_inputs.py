@@ -20,7 +20,7 @@ import pytest
 import fidmark
 from bad_inputs import (ARRAY_CASES, FILE_CASES, GOOD, SAME_MESH_ARRAYS, SCAN_CASES,
                         TEMPLATE_CASES, TOO_BIG, Arrays, Refusal, ScanCase,
-                        assert_same_markers_scaled, bumpy_grid, scaled)
+                        assert_same_markers_scaled, bumpy_grid, scaled, wound_every_which_way)
 
 REPO = Path(__file__).resolve().parents[1]
 PROGRESS = re.compile(r"fidmark: [a-z]+\.\.\.$")
@@ -129,6 +129,25 @@ def test_a_face_1000x_too_big_works(ict_too_big):
     assert ratio == pytest.approx(TOO_BIG, rel=3e-3)
 
 
+@pytest.fixture(scope="module")
+def ict_wound_every_which_way(ict_neutral_path) -> fidmark.Mesh:
+    """The ICT neutral head with a third of its faces wound the other way round."""
+    face = fidmark.load(ict_neutral_path)
+    return fidmark.Mesh(**wound_every_which_way(Arrays.of_mesh(face)).kwargs())
+
+
+def test_a_face_wound_every_which_way_works(ict_too_big, ict_wound_every_which_way):
+    """Faces wound against their neighbours are turned by the cleanup to agree with the
+    rest: the same markers."""
+    face = ict_too_big[0]
+    found = fidmark.estimate(ict_wound_every_which_way)
+    wound = next(s for s in found.cleanup["steps"]
+                 if s["step"] == "triangles wound against their neighbours")
+    assert wound["found"] > 0.3 * face.cleanup["output_triangles"]
+    assert found.markers.names == face.markers.names
+    assert_same_markers_scaled(face.markers.positions, found.markers.positions, 1.0)
+
+
 # --- the command line -----------------------------------------------------------------------
 
 
@@ -200,6 +219,20 @@ def test_cli_refuses_bad_templates(cli, case, tmp_path, builtin_json, small_surf
                     ["align", small_surface, "--template", template]):
         refused_by_cli(cli, case.refusal, *command)
     assert not (tmp_path / "markers.json").exists()
+
+
+def test_cli_on_a_face_wound_every_which_way(cli, ict_too_big, ict_wound_every_which_way,
+                                            tmp_path):
+    path = tmp_path / "wound.ply"
+    ict_wound_every_which_way.save(path)
+    from_file = fidmark.estimate(fidmark.load(path))
+    assert_same_markers_scaled(ict_too_big[0].markers.positions, from_file.markers.positions, 1.0)
+    run = subprocess.run([str(cli), "estimate", str(path), "--json", str(tmp_path / "w.json")],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    report = json.loads((tmp_path / "w.json").read_text())
+    assert_same_markers_scaled(ict_too_big[0].markers.positions,
+                               [m["position"] for m in report["markers"]], 1.0)
 
 
 def test_cli_on_a_face_1000x_too_big(cli, ict_too_big, tmp_path):

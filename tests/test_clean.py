@@ -83,7 +83,11 @@ def test_ict_head_cleans_to_one_manifold_component(ict_neutral_path):
     assert report["output_non_manifold_vertices"] == 0
     # The eyeballs are separate components and go; UVs survive.
     assert result["mesh"].uvs is not None
-    assert report["steps"][2]["found"] == 4
+    components = next(s for s in report["steps"] if s["step"] == "small components")
+    assert components["found"] == 4
+    # The ICT head is wound alike all over.
+    wound = next(s for s in report["steps"] if s["step"] == "triangles wound against their neighbours")
+    assert wound["found"] == 0
 
 
 def test_hole_patches_on_synthetic_scans_are_smooth_inside_their_rims():

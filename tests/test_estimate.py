@@ -115,6 +115,26 @@ def test_a_scan_wound_the_other_way_gets_the_same_markers(
     assert moved.max() < 0.1  # mm
 
 
+def test_a_scan_with_triangles_wound_every_which_way_gets_the_same_markers(
+    james: fidmark.Mesh, james_estimate: fidmark.Estimate
+) -> None:
+    # A third of james's triangles wound against their neighbours: the cleanup turns them to
+    # agree with the rest, and cleans the mesh james is. Before, they broke its normals,
+    # curvature and border walks, and markers moved by up to 16 mm. (Turned by swapping
+    # their last two corners, they are turned back to james's own triangles to the corner;
+    # wound the other way from another corner, the sums over corners would round otherwise.)
+    triangles = james.triangles.copy()
+    turned = np.random.default_rng(3).random(len(triangles)) < 0.3
+    triangles[turned] = triangles[turned][:, [0, 2, 1]]
+    mixed = fidmark.estimate(james.positions, triangles, markers="ibug68")
+    wound = next(s for s in mixed.cleanup["steps"] if s["step"] == "triangles wound against their neighbours")
+    # (A small island with most of its triangles turned keeps their winding instead.)
+    assert 0.99 * turned.sum() <= wound["found"] <= turned.sum()
+    assert mixed.transform["rotation"] == james_estimate.transform["rotation"]
+    np.testing.assert_array_equal(mixed.markers.positions, james_estimate.markers.positions)
+    np.testing.assert_array_equal(mixed.markers.faces, james_estimate.markers.faces)
+
+
 def test_an_edited_template_moves_the_estimate(james: fidmark.Mesh, tmp_path: Path) -> None:
     template = fidmark.Template.builtin()
     ibug = next(s for s in template.marker_sets if s["name"] == "ibug68")

@@ -58,7 +58,15 @@ def test_info_reports_topology():
     assert info["vertices"] == 100 and info["triangles"] == 162
     assert info["components"] == 1 and info["boundary_loops"] == 1
     assert info["non_manifold_edges"] == 0 and info["non_manifold_vertices"] == 0
+    assert info["inconsistently_wound_edges"] == 0
     assert tuple(info["bbox_min"]) == (0, 0, 0) and tuple(info["bbox_max"]) == (9, 9, 0)
+
+
+def test_info_counts_the_edges_between_triangles_wound_against_each_other():
+    positions, triangles = grid(10)
+    turned = triangles.copy()
+    turned[0] = turned[0][::-1]  # a corner triangle: two of its edges are shared
+    assert fidmark.Mesh(positions, turned).info()["inconsistently_wound_edges"] == 2
 
 
 def test_gil_is_released_during_compute():

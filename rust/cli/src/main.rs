@@ -205,6 +205,10 @@ fn human_report(name: &str, info: &MeshInfo) -> String {
         ("boundary loops", grouped(info.boundary_loops)),
         ("non-manifold edges", grouped(info.non_manifold_edges)),
         ("non-manifold vertices", grouped(info.non_manifold_vertices)),
+        (
+            "inconsistently wound edges",
+            grouped(info.inconsistently_wound_edges),
+        ),
         ("unreferenced vertices", grouped(info.unreferenced_vertices)),
         (
             "bounding box",
@@ -216,9 +220,10 @@ fn human_report(name: &str, info: &MeshInfo) -> String {
         ),
         ("mean edge length", format!("{:.4}", info.mean_edge_length)),
     ];
+    let width = rows.iter().map(|(label, _)| label.len()).max().unwrap_or(0);
     let mut out = format!("{name}\n");
     for (label, value) in rows {
-        out.push_str(&format!("  {label:<22} {value}\n"));
+        out.push_str(&format!("  {label:<width$} {value}\n"));
     }
     out
 }

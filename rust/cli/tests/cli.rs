@@ -10,11 +10,21 @@ fn info_on_the_ict_neutral_head() {
     let Some(path) = ict_neutral() else { return };
     let (ok, stdout, stderr) = fidmark(&["info", path.to_str().unwrap()]);
     assert!(ok, "{stderr}");
-    assert!(stdout.contains("vertices               14,388"), "{stdout}");
-    assert!(
-        stdout.contains("faces                  14,340 (28,552 triangles)"),
+    let row = |label: &str| {
+        let line = stdout
+            .lines()
+            .find_map(|l| l.trim_start().strip_prefix(label));
+        line.map(|value| value.trim().to_owned())
+    };
+    assert_eq!(row("vertices").as_deref(), Some("14,388"), "{stdout}");
+    let faces = row("faces");
+    assert_eq!(
+        faces.as_deref(),
+        Some("14,340 (28,552 triangles)"),
         "{stdout}"
     );
+    let wound = row("inconsistently wound edges");
+    assert_eq!(wound.as_deref(), Some("0"), "{stdout}");
 
     let (ok, stdout, _) = fidmark(&["info", "--json", path.to_str().unwrap()]);
     assert!(ok);

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use fidmark_core::cleanup::{
     self, CleanupOptions, Work, components, duplicates, holes, nonmanifold_edges,
-    nonmanifold_vertices, spikes, strips,
+    nonmanifold_vertices, orientation, spikes, strips,
 };
 
 /// As in the Python extension and the command (see the workspace manifest).
@@ -54,6 +54,9 @@ fn main() {
     };
     let keep = duplicates::find(&work, &options).1;
     step("duplicates", &mut work, Some(keep));
+    let turned = orientation::disagreeing(&work).1;
+    work.turn(&turned);
+    step("orientation", &mut work, None);
     let keep = components::largest(&work).1;
     step("components", &mut work, Some(keep));
     let keep = nonmanifold_edges::resolve(&work).1;

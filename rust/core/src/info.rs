@@ -20,6 +20,9 @@ pub struct MeshInfo {
     pub boundary_loops: usize,
     pub non_manifold_edges: usize,
     pub non_manifold_vertices: usize,
+    /// Edges between two triangles wound against each other (the cleanup turns them to
+    /// agree).
+    pub inconsistently_wound_edges: usize,
     pub unreferenced_vertices: usize,
     pub bbox_min: [f32; 3],
     pub bbox_max: [f32; 3],
@@ -47,6 +50,7 @@ impl MeshInfo {
             boundary_loops: topology.boundary_loops().len(),
             non_manifold_edges: topology.non_manifold_edges().len(),
             non_manifold_vertices: topology.non_manifold_vertices().len(),
+            inconsistently_wound_edges: topology.inconsistently_wound_edges(),
             unreferenced_vertices: topology.unreferenced_vertices().len(),
             bbox_min: bbox_min.to_array(),
             bbox_max: bbox_max.to_array(),

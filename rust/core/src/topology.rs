@@ -581,8 +581,20 @@ impl Topology {
         loops
     }
 
+    /// Edges between two triangles wound against each other: both run along it the same
+    /// way (as listed), so one of them faces the other way.
+    pub fn inconsistently_wound_edges(&self) -> usize {
+        (0..self.edges.len())
+            .into_par_iter()
+            .filter(|&e| match *self.edge_faces(e) {
+                [f, g] => self.oriented_side(f as usize, e) == self.oriented_side(g as usize, e),
+                _ => false,
+            })
+            .count()
+    }
+
     /// Edge `edge` as face `face` traverses it.
-    fn oriented_side(&self, face: usize, edge: usize) -> [u32; 2] {
+    pub(crate) fn oriented_side(&self, face: usize, edge: usize) -> [u32; 2] {
         let side = self.face_edges[face]
             .iter()
             .position(|&e| e as usize == edge)

@@ -7,14 +7,16 @@
 //!
 //! 1. [`unreferenced`]: vertices no triangle uses (and those a later step isolates);
 //! 2. [`duplicates`]: the same triangle twice, and triangles without area;
-//! 3. [`components`]: only the largest connected component is the face (eq. 1);
-//! 4. [`nonmanifold_edges`]: edges with more than two faces keep the two largest facet sets
+//! 3. [`orientation`]: triangles wound against their neighbours are turned to agree (not in
+//!    the paper, whose scans come wound one way);
+//! 4. [`components`]: only the largest connected component is the face (eq. 1);
+//! 5. [`nonmanifold_edges`]: edges with more than two faces keep the two largest facet sets
 //!    (eq. 2);
-//! 5. [`nonmanifold_vertices`]: bowties and "pyramids" lose their smaller fan;
-//! 6. [`strips`]: narrow strips of hair or ear on the border are cut off at their neck;
-//! 7. [`spikes`]: triangles near the border whose normal breaks from the inner rings;
-//! 8. [`holes`]: every hole but the outer border is triangulated, refined and faired;
-//! 9. [`normals`]: vertex normals of the clean mesh.
+//! 6. [`nonmanifold_vertices`]: bowties and "pyramids" lose their smaller fan;
+//! 7. [`strips`]: narrow strips of hair or ear on the border are cut off at their neck;
+//! 8. [`spikes`]: triangles near the border whose normal breaks from the inner rings;
+//! 9. [`holes`]: every hole but the outer border is triangulated, refined and faired;
+//! 10. [`normals`]: vertex normals of the clean mesh.
 //!
 //! Steps that remove triangles can split off new islands or pinch new bowties, so the
 //! component and vertex-manifold steps run again after them. The working mesh keeps, for
@@ -26,6 +28,7 @@ pub mod holes;
 pub mod nonmanifold_edges;
 pub mod nonmanifold_vertices;
 pub mod normals;
+pub mod orientation;
 pub mod spikes;
 pub mod strips;
 pub mod unreferenced;
@@ -359,15 +362,6 @@ pub struct Cleaned {
 pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupError> {
     options.check()?;
     let mut work = Work::from_mesh(mesh);
-    // The steps that walk the border (strips, holes) go along its faces' orientation, and
-    // where a loop starts and which way it runs decides between necks and triangulations that
-    // come out alike: james wound the other way lost 129 triangles to strips instead of 94,
-    // and its fiducials moved by up to 0.7 mm. A scan does not choose its winding, so the
-    // steps see the triangles wound outward, and the input's winding is given back at the end.
-    let inward = work.wound_inward();
-    if inward {
-        work.turn_round();
-    }
     let mut report = CleanupReport {
         input_vertices: mesh.vertex_count(),
         input_triangles: mesh.triangle_count(),
@@ -398,6 +392,24 @@ pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupEr
     )?;
     let (found, keep) = duplicates::find(&work, options);
     removed(&mut work, "duplicate and degenerate triangles", found, keep)?;
+    let (found, turned) = orientation::disagreeing(&work);
+    work.turn(&turned);
+    let all = vec![true; work.triangles.len()];
+    removed(
+        &mut work,
+        "triangles wound against their neighbours",
+        found,
+        all,
+    )?;
+    // The steps that walk the border (strips, holes) go along its faces' orientation, and
+    // where a loop starts and which way it runs decides between necks and triangulations that
+    // come out alike: james wound the other way lost 129 triangles to strips instead of 94,
+    // and its fiducials moved by up to 0.7 mm. A scan does not choose its winding, so the
+    // steps see the triangles wound outward, and the input's winding is given back at the end.
+    let inward = work.wound_inward();
+    if inward {
+        work.turn_round();
+    }
     let (found, keep) = components::largest(&work);
     removed(&mut work, "small components", found, keep)?;
     check_precision(&work)?;

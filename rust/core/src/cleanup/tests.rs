@@ -625,7 +625,8 @@ fn only_the_largest_component_stays() {
     let outcome = run(&scan, &CleanupOptions::default());
     assert_eq!(outcome.injected_removed, outcome.injected);
     assert_eq!(outcome.true_lost, 0);
-    assert_eq!(outcome.cleaned.report.steps[2].found, 6);
+    let step = |name| outcome.cleaned.report.steps.iter().find(|s| s.step == name);
+    assert_eq!(step("small components").map(|s| s.found), Some(6));
 }
 
 #[test]
@@ -1147,12 +1148,25 @@ fn every_defect_at_once_on_the_ict_head() {
 
 /// The scan with every triangle wound the other way (and its UVs with it).
 fn reversed(scan: &Scan) -> Scan {
+    turned(scan, |_| true)
+}
+
+/// The scan with the triangles `which` picks wound the other way round.
+fn turned(scan: &Scan, mut which: impl FnMut(usize) -> bool) -> Scan {
     let mut turned = scan.clone();
-    for (t, uvs) in turned.triangles.iter_mut().zip(&mut turned.uvs) {
-        t.swap(1, 2);
-        uvs.swap(1, 2);
+    for (i, (t, uvs)) in turned.triangles.iter_mut().zip(&mut turned.uvs).enumerate() {
+        if which(i) {
+            t.swap(1, 2);
+            uvs.swap(1, 2);
+        }
     }
     turned
+}
+
+/// About `percent`% of the triangles, picked at random.
+fn some_of(percent: usize, seed: u64) -> impl FnMut(usize) -> bool {
+    let mut rng = Lcg(seed);
+    move |_| rng.below(100) < percent
 }
 
 /// A triangle as its corners from the smallest on: the same triangle, wound the same way,
@@ -1165,9 +1179,16 @@ fn from_smallest(t: [u32; 3]) -> [u32; 3] {
 /// A scan does not choose its triangles' winding: cleaning it wound the other way must keep
 /// the same triangles and fill the holes with the same patches, wound the other way too.
 fn assert_cleans_the_same_either_way(mesh: &Mesh, turned: &Mesh, scale: f32) {
+    assert_cleans_alike(mesh, turned, scale, true);
+}
+
+/// `other` (the same triangles as `mesh`, some wound the other way) cleans to the same
+/// vertices, triangles and patches as `mesh`, wound as `mesh` is, or all the other way when
+/// `turned_round`.
+fn assert_cleans_alike(mesh: &Mesh, other: &Mesh, scale: f32, turned_round: bool) {
     let options = CleanupOptions::default();
     let a = clean(mesh, &options).expect("cleanup succeeds");
-    let b = clean(turned, &options).expect("cleanup succeeds");
+    let b = clean(other, &options).expect("cleanup succeeds");
     assert!(a.report.holes.filled > 0 && a.report.steps.iter().any(|s| s.found > 0));
     let differ = |x: &[u32], y: &[u32]| {
         x.len().abs_diff(y.len()) + x.iter().zip(y).filter(|(p, q)| p != q).count()
@@ -1187,9 +1208,9 @@ fn assert_cleans_the_same_either_way(mesh: &Mesh, turned: &Mesh, scale: f32) {
     }
     let (ta, tb) = (a.mesh.triangles(), b.mesh.triangles());
     assert_eq!(ta.len(), tb.len());
-    for (&t, &u) in ta.iter().zip(tb) {
-        let [a, b, c] = t;
-        assert_eq!(from_smallest([a, c, b]), from_smallest(u));
+    for (&[a, b, c], &u) in ta.iter().zip(tb) {
+        let wound = if turned_round { [a, c, b] } else { [a, b, c] };
+        assert_eq!(from_smallest(wound), from_smallest(u));
     }
 }
 
@@ -1199,6 +1220,95 @@ fn the_cleanup_does_not_depend_on_the_winding() {
         return;
     };
     assert_cleans_the_same_either_way(&scan.mesh(), &reversed(&scan).mesh(), scan.mean_edge());
+}
+
+/// A scan merged from several views can have triangles wound against their neighbours:
+/// turned to agree, it cleans as it would had they all been wound alike.
+#[test]
+fn triangles_wound_against_their_neighbours_are_turned_to_agree() {
+    let Some(scan) = ict_head_with_every_defect(7) else {
+        return;
+    };
+    let mixed = turned(&scan, some_of(30, 3));
+    let cleaned = clean(&mixed.mesh(), &CleanupOptions::default()).unwrap();
+    let step = cleaned
+        .report
+        .steps
+        .iter()
+        .find(|s| s.step == "triangles wound against their neighbours");
+    let wound_against = mixed
+        .triangles
+        .iter()
+        .zip(&scan.triangles)
+        .filter(|(a, b)| a != b)
+        .count();
+    // Injected duplicates wound against their original are removed before this step.
+    assert!(
+        step.is_some_and(|s| s.found > wound_against * 9 / 10 && s.found <= wound_against),
+        "{step:?} of {wound_against}"
+    );
+    assert_cleans_alike(&scan.mesh(), &mixed.mesh(), scan.mean_edge(), false);
+}
+
+#[test]
+fn james_with_triangles_wound_every_which_way_cleans_as_james() {
+    let Some(mesh) = james() else { return };
+    let mut pick = some_of(30, 5);
+    let mixed: Vec<[u32; 3]> = mesh
+        .triangles()
+        .iter()
+        .map(|&[a, b, c]| if pick(0) { [a, c, b] } else { [a, b, c] })
+        .collect();
+    let mixed = Mesh::from_triangles(mesh.positions().to_vec(), &mixed).unwrap();
+    let scale = Work::from_mesh(&mesh).mean_edge_length();
+    assert_cleans_alike(&mesh, &mixed, scale, false);
+}
+
+/// Of the two windings that make a part agree, the part keeps the one most of its area has.
+#[test]
+fn a_part_keeps_the_winding_most_of_its_area_has() {
+    let scan = grid(12);
+    let mostly_turned = turned(&scan, |i| i % 10 < 7);
+    let (found, turn) = orientation::disagreeing(&Work::from_mesh(&mostly_turned.mesh()));
+    // The 30% not turned are the ones to turn.
+    assert_eq!(found, turn.iter().filter(|&&t| t).count());
+    assert!(turn.iter().enumerate().all(|(i, &t)| t == (i % 10 >= 7)));
+    let all_turned = turned(&scan, |_| true);
+    assert_eq!(
+        orientation::disagreeing(&Work::from_mesh(&all_turned.mesh())).0,
+        0
+    );
+}
+
+/// A Möbius band cannot be wound to agree all round: the step turns what it can and the
+/// cleanup goes on.
+#[test]
+fn a_moebius_band_is_cleaned_without_a_panic() {
+    let mut band = Scan::default();
+    let n = 40u32;
+    for i in 0..n {
+        let a = std::f32::consts::TAU * i as f32 / n as f32;
+        for s in [-1.0f32, 1.0] {
+            let (r, h) = (5.0 + s * (a / 2.0).cos(), s * (a / 2.0).sin());
+            band.add_vertex(Vec3::new(r * a.cos(), r * a.sin(), h));
+        }
+    }
+    for i in 0..n {
+        let (a, b) = (2 * i, 2 * i + 1);
+        // The last strip joins the first with its sides swapped: the half twist.
+        let (c, d) = if i + 1 == n {
+            (1, 0)
+        } else {
+            (2 * i + 2, 2 * i + 3)
+        };
+        band.push([a, c, b], [Vec2::ZERO; 3], false);
+        band.push([b, c, d], [Vec2::ZERO; 3], false);
+    }
+    let work = Work::from_mesh(&band.mesh());
+    let (found, turn) = orientation::disagreeing(&work);
+    assert_eq!(turn.len(), band.triangles.len());
+    assert!(found < band.triangles.len());
+    assert!(clean(&band.mesh(), &CleanupOptions::default()).is_ok());
 }
 
 /// James's border, unlike the injected strips, has necks whose best partner one way along

@@ -132,10 +132,23 @@ impl Work {
 
     /// Winds every triangle the other way round (its UVs with it).
     pub fn turn_round(&mut self) {
+        self.turn(&vec![true; self.triangles.len()]);
+    }
+
+    /// Winds the triangles whose flag is set the other way round (their UVs with them).
+    pub fn turn(&mut self, which: &[bool]) {
+        debug_assert_eq!(which.len(), self.triangles.len());
+        if !which.contains(&true) {
+            return;
+        }
         self.topology = OnceLock::new();
-        self.triangles.iter_mut().for_each(|t| t.swap(1, 2));
+        for (t, _) in self.triangles.iter_mut().zip(which).filter(|(_, w)| **w) {
+            t.swap(1, 2);
+        }
         if let Some(uvs) = &mut self.uvs {
-            uvs.iter_mut().for_each(|uv| uv.swap(1, 2));
+            for (uv, _) in uvs.iter_mut().zip(which).filter(|(_, w)| **w) {
+                uv.swap(1, 2);
+            }
         }
     }
 
