@@ -203,6 +203,18 @@ def test_the_operator_on_a_face_wound_every_which_way(addon, scan_from_file, neu
     assert_empties_at(addon, scan, expected, 1.0)
 
 
+def test_the_operator_on_a_face_as_a_triangle_soup(addon, scan_from_file, neutral_obj,
+                                                    tmp_path):
+    """An STL-style soup, imported as it is: the cleanup welds it back into the face."""
+    face = fidmark.load(neutral_obj)
+    path = tmp_path / "soup.obj"
+    fidmark.Mesh(**bad_inputs.face_as_triangle_soup(Arrays.of_mesh(face)).kwargs()).save(path)
+    scan = scan_from_file(path)
+    assert len(scan.data.vertices) == 3 * face.triangle_count
+    bpy.ops.fidmark.estimate_markers()
+    assert_empties_at(addon, scan, fidmark.estimate(face).markers, 1.0)
+
+
 # --- the headless command -------------------------------------------------------------------
 
 
@@ -247,13 +259,15 @@ def test_the_headless_command_fails_each_bad_scan_and_finishes_the_rest(
                                           [m["position"] for m in report["markers"]], TOO_BIG)
 
 
-def test_the_headless_command_on_a_face_wound_every_which_way(addon, neutral_obj, tmp_path):
+@pytest.mark.parametrize("kind", sorted(bad_inputs.SAME_FACE))
+def test_the_headless_command_on_the_same_face_stored_otherwise(addon, neutral_obj, tmp_path,
+                                                                 kind):
     face = fidmark.load(neutral_obj)
-    wound = bad_inputs.wound_every_which_way(Arrays.of_mesh(face))
-    path = tmp_path / "wound.ply"
-    fidmark.Mesh(**wound.kwargs()).save(path)
+    stored = bad_inputs.SAME_FACE[kind](Arrays.of_mesh(face))
+    path = tmp_path / f"{kind}.ply"
+    fidmark.Mesh(**stored.kwargs()).save(path)
     assert addon.batch.command([str(path), "--out", str(tmp_path / "out")]) == 0
-    report = json.loads((tmp_path / "out" / "wound.json").read_text())
+    report = json.loads((tmp_path / "out" / f"{kind}.json").read_text())
     expected = fidmark.estimate(face).markers
     assert [m["name"] for m in report["markers"]] == expected.names
     bad_inputs.assert_same_markers_scaled(expected.positions,

@@ -27,7 +27,8 @@ What each layer is handed, and what fidmark says (x: refused with the message; o
     two-corner polygon            x      x    x   -        x         polygon 1 has 2 corners
     polygon repeating a vertex    x      x    x   x        x         uses vertex 2 more than once
     only zero-area faces          x      x    x   x        x         nothing is left after ...
-    duplicated vertices (soup)    x      x    x   x        x         N separate pieces ... weld
+    a grid as a triangle soup     x      x    x   x        x         does not look like a face
+      (welded first, then a grid)
     two faces only                x      x    x   x        x         alignment needs at least 16
     1,000,000 separate triangles  x      x    x   x        x         1000000 separate pieces
     not a face (a sphere)         x      x    x   x        x         does not look like a face
@@ -35,6 +36,8 @@ What each layer is handed, and what fidmark says (x: refused with the message; o
     a face 1000x too big          ok     ok   ok  ok       ok        (same markers, 1000x)
     a third of its faces wound    ok     ok   ok  ok       ok        (same markers)
       the other way
+    a face as a triangle soup     ok     ok   ok  ok       ok        (same markers)
+      (STL-style: no two triangles share a vertex, as a split at UV seams is in places)
 
     arrays (Python only)          wrong dtypes and shapes of every argument, one by one
                                   (ARRAY_CASES); odd but valid layouts give the same mesh
@@ -174,9 +177,16 @@ def bumpy_grid(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 def triangle_soup(n: int = 30) -> Arrays:
     """The bumpy grid with every triangle on its own three vertices, as an unwelded export
-    (STL-style) writes a surface: the same shape, but no two triangles share a vertex."""
+    (STL-style) writes a surface: the same shape, but no two triangles share a vertex. The
+    cleanup welds it back into the grid, which is not a face."""
     positions, triangles = bumpy_grid(n)
-    return Arrays.of_triangles(positions[triangles.ravel()],
+    return as_triangle_soup(positions, triangles)
+
+
+def as_triangle_soup(positions, triangles) -> Arrays:
+    """The triangles each on their own three vertices (copies at the same positions)."""
+    triangles = np.asarray(triangles)
+    return Arrays.of_triangles(np.asarray(positions)[triangles.ravel()],
                                np.arange(triangles.size).reshape(-1, 3))
 
 
@@ -300,8 +310,7 @@ SCAN_CASES = [
              _estimate(r"cleanup failed: nothing is left after duplicate and degenerate "
                        r"triangles")),
     ScanCase("triangle-soup", triangle_soup, "estimate",
-             _estimate(r"the scan is 1682 separate pieces and cleanup keeps only the largest, "
-                       r"which has 3 vertices, too few to align .*weld its vertices")),
+             _estimate(r"this does not look like a face")),
     ScanCase("two-faces", lambda: Arrays.of(SQUARE, [[0, 1, 2], [0, 2, 3]]), "estimate",
              _estimate(r"alignment failed: the scan has 4 points; alignment needs at least 16")),
     ScanCase("million-triangles", separate_triangles, "estimate",
@@ -335,6 +344,20 @@ def wound_every_which_way(arrays: Arrays, share: float = 1 / 3, seed: int = 3) -
     for start, total in zip(arrays.loop_start[turned], arrays.loop_total[turned]):
         corners[start + 1:start + total] = corners[start + 1:start + total][::-1].copy()
     return Arrays(arrays.positions, arrays.loop_start, arrays.loop_total, corners)
+
+
+def face_as_triangle_soup(arrays: Arrays) -> Arrays:
+    """The scan's triangulation (fidmark's own) as a triangle soup (see
+    :func:`as_triangle_soup`)."""
+    import fidmark
+
+    mesh = fidmark.Mesh(**arrays.kwargs())
+    return as_triangle_soup(mesh.positions, mesh.triangles)
+
+
+# Scans that are not bad input though they look odd: the same face, and the same markers.
+SAME_FACE = {"wound-every-which-way": wound_every_which_way,
+             "triangle-soup": face_as_triangle_soup}
 
 
 # "The same markers" allows for fidmark's own noise: scaling by 1000 rounds every coordinate

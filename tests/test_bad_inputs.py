@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 import fidmark
-from bad_inputs import (ARRAY_CASES, FILE_CASES, GOOD, SAME_MESH_ARRAYS, SCAN_CASES,
-                        TEMPLATE_CASES, TOO_BIG, Arrays, Refusal, ScanCase,
-                        assert_same_markers_scaled, bumpy_grid, scaled, wound_every_which_way)
+from bad_inputs import (ARRAY_CASES, FILE_CASES, GOOD, SAME_FACE, SAME_MESH_ARRAYS,
+                        SCAN_CASES, TEMPLATE_CASES, TOO_BIG, Arrays, Refusal, ScanCase,
+                        assert_same_markers_scaled, bumpy_grid, scaled)
 
 REPO = Path(__file__).resolve().parents[1]
 PROGRESS = re.compile(r"fidmark: [a-z]+\.\.\.$")
@@ -129,21 +129,18 @@ def test_a_face_1000x_too_big_works(ict_too_big):
     assert ratio == pytest.approx(TOO_BIG, rel=3e-3)
 
 
-@pytest.fixture(scope="module")
-def ict_wound_every_which_way(ict_neutral_path) -> fidmark.Mesh:
-    """The ICT neutral head with a third of its faces wound the other way round."""
+@pytest.fixture(scope="module", params=sorted(SAME_FACE))
+def ict_same_face(request, ict_neutral_path) -> fidmark.Mesh:
+    """The ICT neutral head changed in a way that leaves it the same face (SAME_FACE)."""
     face = fidmark.load(ict_neutral_path)
-    return fidmark.Mesh(**wound_every_which_way(Arrays.of_mesh(face)).kwargs())
+    return fidmark.Mesh(**SAME_FACE[request.param](Arrays.of_mesh(face)).kwargs())
 
 
-def test_a_face_wound_every_which_way_works(ict_too_big, ict_wound_every_which_way):
-    """Faces wound against their neighbours are turned by the cleanup to agree with the
-    rest: the same markers."""
+def test_the_same_face_stored_otherwise_gets_the_same_markers(ict_too_big, ict_same_face):
+    """Faces wound against their neighbours are turned to agree, and vertices at one position
+    welded, by the cleanup."""
     face = ict_too_big[0]
-    found = fidmark.estimate(ict_wound_every_which_way)
-    wound = next(s for s in found.cleanup["steps"]
-                 if s["step"] == "triangles wound against their neighbours")
-    assert wound["found"] > 0.3 * face.cleanup["output_triangles"]
+    found = fidmark.estimate(ict_same_face)
     assert found.markers.names == face.markers.names
     assert_same_markers_scaled(face.markers.positions, found.markers.positions, 1.0)
 
@@ -221,10 +218,9 @@ def test_cli_refuses_bad_templates(cli, case, tmp_path, builtin_json, small_surf
     assert not (tmp_path / "markers.json").exists()
 
 
-def test_cli_on_a_face_wound_every_which_way(cli, ict_too_big, ict_wound_every_which_way,
-                                            tmp_path):
-    path = tmp_path / "wound.ply"
-    ict_wound_every_which_way.save(path)
+def test_cli_on_the_same_face_stored_otherwise(cli, ict_too_big, ict_same_face, tmp_path):
+    path = tmp_path / "face.ply"
+    ict_same_face.save(path)
     from_file = fidmark.estimate(fidmark.load(path))
     assert_same_markers_scaled(ict_too_big[0].markers.positions, from_file.markers.positions, 1.0)
     run = subprocess.run([str(cli), "estimate", str(path), "--json", str(tmp_path / "w.json")],

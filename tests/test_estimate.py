@@ -135,6 +135,25 @@ def test_a_scan_with_triangles_wound_every_which_way_gets_the_same_markers(
     np.testing.assert_array_equal(mixed.markers.faces, james_estimate.markers.faces)
 
 
+def test_a_scan_split_at_its_uv_seams_gets_the_same_markers(
+    james: fidmark.Mesh, james_estimate: fidmark.Estimate
+) -> None:
+    # As a format with one UV per vertex (PLY, glTF) stores james: a vertex for every UV it
+    # has. Before the cleanup welded them, the seams cut james into 28 pieces, the largest
+    # covering 18% of the face, and the estimate said "this does not look like a face".
+    corners = np.concatenate([james.corner_vert[:, None], james.uvs], axis=1)
+    split, corner_vert = np.unique(corners, axis=0, return_inverse=True)
+    scan = fidmark.Mesh(james.positions[split[:, 0].astype(np.int64)],
+                        loop_start=james.loop_start, loop_total=james.loop_total,
+                        corner_vert=corner_vert.ravel())
+    assert scan.info()["components"] > 20
+    found = fidmark.estimate(scan, markers="ibug68")
+    welded = next(s for s in found.cleanup["steps"] if s["step"] == "vertices at one position, welded")
+    assert welded["found"] == scan.vertex_count - james.vertex_count
+    # The copies are welded into the first of each vertex's, which keep james's own order.
+    np.testing.assert_array_equal(found.markers.positions, james_estimate.markers.positions)
+
+
 def test_an_edited_template_moves_the_estimate(james: fidmark.Mesh, tmp_path: Path) -> None:
     template = fidmark.Template.builtin()
     ibug = next(s for s in template.marker_sets if s["name"] == "ibug68")

@@ -5,7 +5,7 @@
 use std::time::Instant;
 
 use fidmark_core::cleanup::{
-    self, CleanupOptions, Work, components, duplicates, holes, nonmanifold_edges,
+    self, CleanupOptions, Work, coincident, components, duplicates, holes, nonmanifold_edges,
     nonmanifold_vertices, orientation, spikes, strips,
 };
 
@@ -52,6 +52,8 @@ fn main() {
         println!("  {name:<28} {:7.1} ms", lap.elapsed().as_secs_f64() * 1e3);
         lap = Instant::now();
     };
+    let keep = coincident::weld(&mut work).1;
+    step("weld", &mut work, Some(keep));
     let keep = duplicates::find(&work, &options).1;
     step("duplicates", &mut work, Some(keep));
     let turned = orientation::disagreeing(&work).1;

@@ -1,4 +1,4 @@
-//! Step 4: only the largest connected component is the face (seed eq. 1: the component with
+//! Step 5: only the largest connected component is the face (seed eq. 1: the component with
 //! the most triangles). Hair, ear bits and the odd floating speck are smaller islands.
 
 use super::work::Work;

@@ -1,4 +1,4 @@
-//! Step 2: the same triangle twice (same three vertices, in any order) and triangles without
+//! Step 3: the same triangle twice (same three vertices, in any order) and triangles without
 //! area. Both make an edge look non-manifold and break every normal and area computation.
 
 use rayon::prelude::*;

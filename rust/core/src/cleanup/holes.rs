@@ -1,4 +1,4 @@
-//! Step 9: holes (chin, nostrils, eyes), filled so that the patch continues the surface.
+//! Step 10: holes (chin, nostrils, eyes), filled so that the patch continues the surface.
 //!
 //! Every boundary loop but the one with the longest border (the scan's outer edge) is a
 //! hole. Each is filled the way Liepa (2003) does it:

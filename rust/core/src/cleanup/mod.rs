@@ -6,22 +6,25 @@
 //! module here, run in the paper's order by [`clean`]:
 //!
 //! 1. [`unreferenced`]: vertices no triangle uses (and those a later step isolates);
-//! 2. [`duplicates`]: the same triangle twice, and triangles without area;
-//! 3. [`orientation`]: triangles wound against their neighbours are turned to agree (not in
+//! 2. [`coincident`]: vertices at the very same position (split at UV seams, or an STL's
+//!    triangles) are welded (not in the paper);
+//! 3. [`duplicates`]: the same triangle twice, and triangles without area;
+//! 4. [`orientation`]: triangles wound against their neighbours are turned to agree (not in
 //!    the paper, whose scans come wound one way);
-//! 4. [`components`]: only the largest connected component is the face (eq. 1);
-//! 5. [`nonmanifold_edges`]: edges with more than two faces keep the two largest facet sets
+//! 5. [`components`]: only the largest connected component is the face (eq. 1);
+//! 6. [`nonmanifold_edges`]: edges with more than two faces keep the two largest facet sets
 //!    (eq. 2);
-//! 6. [`nonmanifold_vertices`]: bowties and "pyramids" lose their smaller fan;
-//! 7. [`strips`]: narrow strips of hair or ear on the border are cut off at their neck;
-//! 8. [`spikes`]: triangles near the border whose normal breaks from the inner rings;
-//! 9. [`holes`]: every hole but the outer border is triangulated, refined and faired;
-//! 10. [`normals`]: vertex normals of the clean mesh.
+//! 7. [`nonmanifold_vertices`]: bowties and "pyramids" lose their smaller fan;
+//! 8. [`strips`]: narrow strips of hair or ear on the border are cut off at their neck;
+//! 9. [`spikes`]: triangles near the border whose normal breaks from the inner rings;
+//! 10. [`holes`]: every hole but the outer border is triangulated, refined and faired;
+//! 11. [`normals`]: vertex normals of the clean mesh.
 //!
 //! Steps that remove triangles can split off new islands or pinch new bowties, so the
 //! component and vertex-manifold steps run again after them. The working mesh keeps, for
 //! every vertex and triangle, where it came from, so the result carries old -> new maps.
 
+pub mod coincident;
 pub mod components;
 pub mod duplicates;
 pub mod holes;
@@ -390,6 +393,8 @@ pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupEr
         unreferenced_at_input,
         all,
     )?;
+    let (welded, keep) = coincident::weld(&mut work);
+    removed(&mut work, "vertices at one position, welded", welded, keep)?;
     let (found, keep) = duplicates::find(&work, options);
     removed(&mut work, "duplicate and degenerate triangles", found, keep)?;
     let (found, turned) = orientation::disagreeing(&work);
@@ -450,7 +455,8 @@ pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupEr
     if options.fill_holes {
         report.holes = holes::fill_all(&mut work, options);
     }
-    let isolated = unreferenced::count(&work) - unreferenced_at_input;
+    // The welded vertices' copies are unused too, and were counted when welded.
+    let isolated = unreferenced::count(&work) - unreferenced_at_input - welded;
     report.steps.push(StepReport {
         step: "vertices isolated by the steps above",
         found: isolated,
@@ -499,6 +505,14 @@ fn finish(
     for (new, &old) in vertex_origin.iter().enumerate() {
         if old != NEW {
             vertex_map[old as usize] = new as u32;
+        }
+    }
+    // A welded vertex is where the vertex it was welded into is.
+    if let Some(into) = &work.welded_into {
+        for (v, &w) in into.iter().enumerate() {
+            if w as usize != v {
+                vertex_map[v] = vertex_map[w as usize];
+            }
         }
     }
     let triangle_origin = work.triangle_origin.clone();

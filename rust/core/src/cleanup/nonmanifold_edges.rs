@@ -1,4 +1,4 @@
-//! Step 5: edges shared by more than two triangles, where hair fins and eyelash sheets leave
+//! Step 6: edges shared by more than two triangles, where hair fins and eyelash sheets leave
 //! the surface.
 //!
 //! Seed eq. 2: from each face at the edge, a breadth-first search over manifold edges reaches
@@ -13,7 +13,7 @@
 //! then, so the normal-angle test picks, among that set's faces at the edge, the pair that
 //! continues the surface most smoothly; the other faces at the edge are cut. What remains of
 //! the strip hangs on the border by its other end and is removed there, as a narrow
-//! boundary strip (step 7), or as an island when it was only held by this edge.
+//! boundary strip (step 8), or as an island when it was only held by this edge.
 
 use std::collections::VecDeque;
 

@@ -1,4 +1,4 @@
-//! Step 6: vertices where two or more fans of triangles meet only at a point: bowties, and
+//! Step 7: vertices where two or more fans of triangles meet only at a point: bowties, and
 //! the "pyramids" a tuft of hair makes over the skin.
 //!
 //! The fan with the larger area is the surface; the others lose their triangles at the

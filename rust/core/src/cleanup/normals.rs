@@ -1,4 +1,4 @@
-//! Step 10: vertex normals of the clean mesh, area weighted (each triangle's cross product
+//! Step 11: vertex normals of the clean mesh, area weighted (each triangle's cross product
 //! counts with its length, twice its area), so slivers left near the border do not tilt them.
 //! Every vertex gets one: a full pass is linear and cheaper than tracking what changed.
 

@@ -1,4 +1,4 @@
-//! Step 3: triangles wound against their neighbours. A scan merged from several views, or
+//! Step 4: triangles wound against their neighbours. A scan merged from several views, or
 //! exported by a tool that does not keep the winding, can have some triangles turned the
 //! other way: their normals point into the head, the edge they share with a neighbour runs
 //! the same way in both, and every step that reads orientation (the border walks of strips and

@@ -1,4 +1,4 @@
-//! Step 8: spike triangles near the border. Scanners see the surface at a grazing angle
+//! Step 9: spike triangles near the border. Scanners see the surface at a grazing angle
 //! there and throw vertices out of it; their triangles stand up from the surface.
 //!
 //! Rings of triangles are counted from the border inwards (ring 0 touches a boundary

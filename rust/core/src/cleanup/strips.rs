@@ -1,4 +1,4 @@
-//! Step 7: narrow strips of hair or ear hanging on the border.
+//! Step 8: narrow strips of hair or ear hanging on the border.
 //!
 //! Walking along a boundary loop, a strip shows as two boundary vertices that are close in
 //! space but far apart along the loop: the loop runs out along one side of the strip and

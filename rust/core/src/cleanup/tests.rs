@@ -176,6 +176,11 @@ impl Lcg {
     }
 }
 
+/// The report of the cleanup step called `name`.
+fn step<'a>(cleaned: &'a Cleaned, name: &str) -> Option<&'a StepReport> {
+    cleaned.report.steps.iter().find(|s| s.step == name)
+}
+
 /// Outcome counts of a cleanup on an injected scan.
 struct Outcome {
     injected: usize,
@@ -614,7 +619,11 @@ fn duplicate_and_degenerate_triangles_are_removed() {
     let outcome = run(&scan, &CleanupOptions::default());
     assert_eq!(outcome.injected_removed, outcome.injected);
     assert_eq!(outcome.true_lost, 0);
-    assert_eq!(outcome.cleaned.report.steps[1].found, 20);
+    // The degenerate ones are on a vertex and its copy at the same position: the weld takes
+    // them.
+    let removed = |name| step(&outcome.cleaned, name).map(|s| s.triangles_removed);
+    assert_eq!(removed("vertices at one position, welded"), Some(10));
+    assert_eq!(removed("duplicate and degenerate triangles"), Some(10));
     assert_manifold_single(&outcome.cleaned);
 }
 
@@ -625,8 +634,8 @@ fn only_the_largest_component_stays() {
     let outcome = run(&scan, &CleanupOptions::default());
     assert_eq!(outcome.injected_removed, outcome.injected);
     assert_eq!(outcome.true_lost, 0);
-    let step = |name| outcome.cleaned.report.steps.iter().find(|s| s.step == name);
-    assert_eq!(step("small components").map(|s| s.found), Some(6));
+    let components = step(&outcome.cleaned, "small components");
+    assert_eq!(components.map(|s| s.found), Some(6));
 }
 
 #[test]
@@ -754,14 +763,8 @@ fn narrow_border_strips_are_cut_off() {
     inject_border_strips(&mut scan, 4, 6, &mut Lcg(6));
     let outcome = run(&scan, &CleanupOptions::default());
     outcome.assert_meets_the_bars();
-    assert!(
-        outcome
-            .cleaned
-            .report
-            .steps
-            .iter()
-            .any(|s| s.step == "narrow boundary strips" && s.found >= 4)
-    );
+    let strips = step(&outcome.cleaned, "narrow boundary strips");
+    assert!(strips.is_some_and(|s| s.found >= 4), "{strips:?}");
 }
 
 #[test]
@@ -794,12 +797,7 @@ fn border_noise_is_not_taken_for_spikes() {
         ..angle_alone.clone()
     };
     let spikes = |cleaned: &Cleaned| {
-        cleaned
-            .report
-            .steps
-            .iter()
-            .find(|s| s.step == "spike triangles near the border")
-            .map_or(0, |s| s.triangles_removed)
+        step(cleaned, "spike triangles near the border").map_or(0, |s| s.triangles_removed)
     };
     assert!(
         spikes(&run(&scan, &angle_alone).cleaned) > 0,
@@ -1222,6 +1220,58 @@ fn the_cleanup_does_not_depend_on_the_winding() {
     assert_cleans_the_same_either_way(&scan.mesh(), &reversed(&scan).mesh(), scan.mean_edge());
 }
 
+/// A UV seam down the middle of a grid, its vertices split as formats with one UV per vertex
+/// store them: two pieces that touch only along the seam, until its copies are welded.
+#[test]
+fn vertices_split_at_a_seam_are_welded() {
+    let n = 12;
+    let scan = grid(n);
+    let mut split = scan.clone();
+    let seam = 6;
+    let copies: Vec<(u32, u32)> = (0..n)
+        .map(|y| {
+            let v = y * n + seam;
+            (v, split.add_vertex(scan.positions[v as usize]))
+        })
+        .collect();
+    let copy_of = |v: u32| copies.iter().find(|c| c.0 == v).map_or(v, |c| c.1);
+    for t in &mut split.triangles {
+        if t.iter().any(|&v| v % n > seam) {
+            *t = t.map(copy_of);
+        }
+    }
+    assert_eq!(split.topology().components().count(), 2);
+    let options = CleanupOptions::default();
+    let (whole, welded) = (
+        clean(&scan.mesh(), &options).unwrap(),
+        clean(&split.mesh(), &options).unwrap(),
+    );
+    let weld = step(&welded, "vertices at one position, welded");
+    assert_eq!(weld.map(|s| s.found), Some(n as usize));
+    assert_eq!(welded.mesh.triangles(), whole.mesh.triangles());
+    assert_eq!(welded.mesh.positions(), whole.mesh.positions());
+    for (v, copy) in copies {
+        assert_eq!(
+            welded.vertex_map[copy as usize],
+            welded.vertex_map[v as usize]
+        );
+    }
+    let isolated = step(&welded, "vertices isolated by the steps above");
+    assert_eq!(isolated.map(|s| s.found), Some(0));
+}
+
+/// Vertices at one position with a triangle between them: the triangle had no area, and goes.
+#[test]
+fn a_triangle_on_two_vertices_at_one_position_goes_when_they_are_welded() {
+    let mut scan = grid(8);
+    let twin = scan.add_vertex(scan.positions[10]);
+    scan.push([10, 11, twin], [Vec2::ZERO; 3], true);
+    let cleaned = clean(&scan.mesh(), &CleanupOptions::default()).unwrap();
+    let weld = step(&cleaned, "vertices at one position, welded");
+    assert_eq!(weld.map(|s| (s.found, s.triangles_removed)), Some((1, 1)));
+    assert_eq!(cleaned.mesh.triangle_count(), scan.triangles.len() - 1);
+}
+
 /// A scan merged from several views can have triangles wound against their neighbours:
 /// turned to agree, it cleans as it would had they all been wound alike.
 #[test]
@@ -1231,11 +1281,7 @@ fn triangles_wound_against_their_neighbours_are_turned_to_agree() {
     };
     let mixed = turned(&scan, some_of(30, 3));
     let cleaned = clean(&mixed.mesh(), &CleanupOptions::default()).unwrap();
-    let step = cleaned
-        .report
-        .steps
-        .iter()
-        .find(|s| s.step == "triangles wound against their neighbours");
+    let turned_round = step(&cleaned, "triangles wound against their neighbours");
     let wound_against = mixed
         .triangles
         .iter()
@@ -1244,8 +1290,8 @@ fn triangles_wound_against_their_neighbours_are_turned_to_agree() {
         .count();
     // Injected duplicates wound against their original are removed before this step.
     assert!(
-        step.is_some_and(|s| s.found > wound_against * 9 / 10 && s.found <= wound_against),
-        "{step:?} of {wound_against}"
+        turned_round.is_some_and(|s| s.found > wound_against * 9 / 10 && s.found <= wound_against),
+        "{turned_round:?} of {wound_against}"
     );
     assert_cleans_alike(&scan.mesh(), &mixed.mesh(), scan.mean_edge(), false);
 }

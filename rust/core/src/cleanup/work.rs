@@ -21,6 +21,9 @@ pub struct Work {
     pub triangle_origin: Vec<u32>,
     /// UV of each triangle corner, when the input had UVs.
     pub uvs: Option<Vec<[Vec2; 3]>>,
+    /// For each input vertex, the input vertex it was welded into (itself if none), once
+    /// vertices at one position have been welded.
+    pub welded_into: Option<Vec<u32>>,
     /// Topology of the triangles as they are: building it is most of a step's cost, and
     /// most steps find nothing to remove, so it is kept until the triangles change.
     topology: OnceLock<Topology>,
@@ -40,6 +43,7 @@ impl Work {
             triangles: mesh.triangles().to_vec(),
             triangle_origin: (0..mesh.triangle_count() as u32).collect(),
             uvs,
+            welded_into: None,
             topology: OnceLock::new(),
         }
     }
@@ -87,6 +91,17 @@ impl Work {
         if let Some(uvs) = &mut self.uvs {
             retain(uvs, keep);
         }
+    }
+
+    /// Renumbers the triangles' corners through `into` (an input vertex for each input
+    /// vertex), before any vertex is added: the vertices a corner no longer names stay, unused.
+    pub fn renumber_vertices(&mut self, into: &[u32]) {
+        debug_assert_eq!(into.len(), self.positions.len());
+        self.topology = OnceLock::new();
+        for t in &mut self.triangles {
+            *t = t.map(|v| into[v as usize]);
+        }
+        self.welded_into = Some(into.to_vec());
     }
 
     pub fn add_vertex(&mut self, position: Vec3) -> u32 {
