@@ -26,15 +26,17 @@ fn cleanup_error(error: CoreCleanupError) -> PyErr {
     }
 }
 
-/// Cleans a raw scan: unreferenced vertices, duplicate and degenerate triangles, small
-/// components, non-manifold edges and vertices, narrow border strips, spikes near the
+/// Cleans a raw scan: unreferenced vertices, vertices at one position (welded), duplicate
+/// and degenerate triangles, triangles wound against their neighbours (turned to agree),
+/// small components, non-manifold edges and vertices, narrow border strips, spikes near the
 /// border, and holes (all but the outer border, filled and faired).
 ///
 /// Keyword options override `CleanupOptions` defaults (e.g. `spike_max_angle_degrees=25`,
 /// `fill_holes=False`). Returns a dict: `mesh` (the clean Mesh, triangles with UVs),
 /// `report` (dict), `normals` (N, 3) float32, and int32 maps: `vertex_map` and
-/// `triangle_map` (input -> clean, -1 where removed), `vertex_origin` and `triangle_origin`
-/// (clean -> input, -1 for hole-fill vertices and triangles).
+/// `triangle_map` (input -> clean, -1 where removed; a welded vertex maps where the vertex it
+/// was welded into does), `vertex_origin` and `triangle_origin` (clean -> input, -1 for
+/// hole-fill vertices and triangles).
 #[pyfunction]
 #[pyo3(signature = (mesh, **options))]
 pub fn clean<'py>(

@@ -350,7 +350,8 @@ pub struct Cleaned {
     pub mesh: Mesh,
     /// Area-weighted unit normal of every clean vertex.
     pub normals: Vec<Vec3>,
-    /// For each input vertex, its index in the clean mesh, or [`REMOVED`].
+    /// For each input vertex, its index in the clean mesh, or [`REMOVED`]; a vertex welded
+    /// into another at the same position maps where that one does.
     pub vertex_map: Vec<u32>,
     /// For each input triangle (`Mesh::triangles` of the input), its clean index or [`REMOVED`].
     pub triangle_map: Vec<u32>,
