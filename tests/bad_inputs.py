@@ -339,11 +339,14 @@ def wound_every_which_way(arrays: Arrays, share: float = 1 / 3, seed: int = 3) -
     """The scan with about `share` of its faces wound the other way round (their corners
     listed backwards from the first), as a scan merged from several views can come: the
     cleanup turns them to agree with the rest, and the markers are the same."""
-    corners = arrays.corner_vert.copy()
-    turned = np.flatnonzero(np.random.default_rng(seed).random(len(arrays.loop_start)) < share)
-    for start, total in zip(arrays.loop_start[turned], arrays.loop_total[turned]):
-        corners[start + 1:start + total] = corners[start + 1:start + total][::-1].copy()
-    return Arrays(arrays.positions, arrays.loop_start, arrays.loop_total, corners)
+    turned = np.random.default_rng(seed).random(len(arrays.loop_start)) < share
+    # Corner k of a turned polygon of n corners takes corner (n - k) % n.
+    polygon = np.repeat(np.arange(len(arrays.loop_start)), arrays.loop_total)
+    start, total = arrays.loop_start[polygon], arrays.loop_total[polygon]
+    k = np.arange(len(arrays.corner_vert)) - start
+    source = np.where(turned[polygon], start + (total - k) % total, start + k)
+    return Arrays(arrays.positions, arrays.loop_start, arrays.loop_total,
+                  arrays.corner_vert[source])
 
 
 def face_as_triangle_soup(arrays: Arrays) -> Arrays:

@@ -9,6 +9,7 @@
 
 use rayon::prelude::*;
 
+use super::unreferenced;
 use super::work::Work;
 
 /// For each vertex, the vertex it is welded into: the first (lowest index) of the vertices at
@@ -49,18 +50,11 @@ pub fn weld(work: &mut Work) -> (usize, Vec<bool>) {
     let Some(into) = coincident(work) else {
         return (0, vec![true; work.triangles.len()]);
     };
-    let used = {
-        let mut used = vec![false; into.len()];
-        work.triangles
-            .iter()
-            .flatten()
-            .for_each(|&v| used[v as usize] = true);
-        used
-    };
+    let used = unreferenced::used(work);
     let welded = (0..into.len())
         .filter(|&v| used[v] && into[v] as usize != v)
         .count();
-    work.renumber_vertices(&into);
+    work.renumber_vertices(into);
     let keep = work
         .triangles
         .iter()

@@ -1161,6 +1161,17 @@ fn turned(scan: &Scan, mut which: impl FnMut(usize) -> bool) -> Scan {
     turned
 }
 
+/// The mesh's triangles, those `which` picks wound the other way round (without UVs).
+fn turned_mesh(mesh: &Mesh, mut which: impl FnMut(usize) -> bool) -> Mesh {
+    let triangles: Vec<[u32; 3]> = mesh
+        .triangles()
+        .iter()
+        .enumerate()
+        .map(|(i, &[a, b, c])| if which(i) { [a, c, b] } else { [a, b, c] })
+        .collect();
+    Mesh::from_triangles(mesh.positions().to_vec(), &triangles).unwrap()
+}
+
 /// About `percent`% of the triangles, picked at random.
 fn some_of(percent: usize, seed: u64) -> impl FnMut(usize) -> bool {
     let mut rng = Lcg(seed);
@@ -1299,15 +1310,8 @@ fn triangles_wound_against_their_neighbours_are_turned_to_agree() {
 #[test]
 fn james_with_triangles_wound_every_which_way_cleans_as_james() {
     let Some(mesh) = james() else { return };
-    let mut pick = some_of(30, 5);
-    let mixed: Vec<[u32; 3]> = mesh
-        .triangles()
-        .iter()
-        .map(|&[a, b, c]| if pick(0) { [a, c, b] } else { [a, b, c] })
-        .collect();
-    let mixed = Mesh::from_triangles(mesh.positions().to_vec(), &mixed).unwrap();
     let scale = Work::from_mesh(&mesh).mean_edge_length();
-    assert_cleans_alike(&mesh, &mixed, scale, false);
+    assert_cleans_alike(&mesh, &turned_mesh(&mesh, some_of(30, 5)), scale, false);
 }
 
 /// Of the two windings that make a part agree, the part keeps the one most of its area has.
@@ -1363,14 +1367,8 @@ fn a_moebius_band_is_cleaned_without_a_panic() {
 #[test]
 fn james_cleans_the_same_either_way() {
     let Some(mesh) = james() else { return };
-    let turned: Vec<[u32; 3]> = mesh
-        .triangles()
-        .iter()
-        .map(|&[a, b, c]| [a, c, b])
-        .collect();
-    let turned = Mesh::from_triangles(mesh.positions().to_vec(), &turned).unwrap();
     let scale = Work::from_mesh(&mesh).mean_edge_length();
-    assert_cleans_the_same_either_way(&mesh, &turned, scale);
+    assert_cleans_the_same_either_way(&mesh, &turned_mesh(&mesh, |_| true), scale);
 }
 
 /// The menpo3d scan, when scripts/setup.sh has downloaded it.

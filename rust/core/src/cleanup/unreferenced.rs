@@ -3,7 +3,8 @@
 
 use super::work::Work;
 
-fn used(work: &Work) -> Vec<bool> {
+/// Whether a triangle refers to each vertex.
+pub(super) fn used(work: &Work) -> Vec<bool> {
     let mut used = vec![false; work.positions.len()];
     for t in &work.triangles {
         for &v in t {

@@ -95,13 +95,13 @@ impl Work {
 
     /// Renumbers the triangles' corners through `into` (an input vertex for each input
     /// vertex), before any vertex is added: the vertices a corner no longer names stay, unused.
-    pub fn renumber_vertices(&mut self, into: &[u32]) {
+    pub fn renumber_vertices(&mut self, into: Vec<u32>) {
         debug_assert_eq!(into.len(), self.positions.len());
         self.topology = OnceLock::new();
         for t in &mut self.triangles {
             *t = t.map(|v| into[v as usize]);
         }
-        self.welded_into = Some(into.to_vec());
+        self.welded_into = Some(into);
     }
 
     pub fn add_vertex(&mut self, position: Vec3) -> u32 {
@@ -126,23 +126,17 @@ impl Work {
     /// behind the face, a head's inside it. In f64, where a triangle's centroid and normal
     /// come out the same, up to sign, whichever way it is wound.
     pub fn wound_inward(&self) -> bool {
-        let corners = |t: &[u32; 3]| t.map(|v| self.positions[v as usize].as_dvec3());
-        let count = self.triangles.len().max(1) as f64;
-        let middle = self
-            .triangles
-            .iter()
-            .map(|t| corners(t).into_iter().sum::<DVec3>() / 3.0)
-            .sum::<DVec3>()
-            / count;
-        let volume: f64 = self
-            .triangles
-            .iter()
-            .map(|t| {
-                let [a, b, c] = corners(t);
-                ((a + b + c) / 3.0 - middle).dot((b - a).cross(c - a))
-            })
-            .sum();
-        volume < 0.0
+        // One pass: sum (centroid - middle) . normal = sum centroid . normal - middle . sum normal.
+        let (mut centroids, mut normals, mut moment) = (DVec3::ZERO, DVec3::ZERO, 0.0f64);
+        for t in &self.triangles {
+            let [a, b, c] = t.map(|v| self.positions[v as usize].as_dvec3());
+            let (centroid, normal) = ((a + b + c) / 3.0, (b - a).cross(c - a));
+            centroids += centroid;
+            normals += normal;
+            moment += centroid.dot(normal);
+        }
+        let middle = centroids / self.triangles.len().max(1) as f64;
+        moment - middle.dot(normals) < 0.0
     }
 
     /// Winds every triangle the other way round (its UVs with it).

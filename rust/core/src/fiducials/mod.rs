@@ -121,6 +121,14 @@ enum Pick {
     MostConcave(Toward),
 }
 
+impl Pick {
+    fn toward(self) -> Toward {
+        match self {
+            Pick::Farthest(toward) | Pick::MostConcave(toward) => toward,
+        }
+    }
+}
+
 /// The side a [`Rule::Concave`] point lies toward, and how strongly: `softness` is how much
 /// farther out (template metres) a candidate must lie to weigh e times more.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -609,31 +617,22 @@ impl Search<'_> {
                 let back = -self.frame.direction(FORWARD);
                 self.weigh(&candidates, &edges, |v| self.height(v, back))
             }
-            Rule::Concave {
-                pick: Pick::MostConcave(toward),
-                ..
-            } => {
+            Rule::Concave { pick, .. } => {
                 let (share, spread) = concavity_scale(&candidates, &edges, concavity);
-                let softness = CONCAVITY_SOFTNESS * spread;
+                let toward = pick.toward();
                 let side = self.frame.direction(toward.direction);
                 let side_softness = self.frame.radius(toward.softness);
                 self.weigh(&candidates, &edges, |v| {
-                    let out = (self.position(v) - self.centre).dot(side);
-                    (share - concavity[v as usize]) / softness + out / side_softness
-                })
-            }
-            Rule::Concave {
-                pick: Pick::Farthest(toward),
-                ..
-            } => {
-                let (share, spread) = concavity_scale(&candidates, &edges, concavity);
-                let softness = CONCAVE_SHARE_SOFTNESS * spread;
-                let side = self.frame.direction(toward.direction);
-                let side_softness = self.frame.radius(toward.softness);
-                self.weigh(&candidates, &edges, |v| {
-                    let among = (share - concavity[v as usize]) / softness;
-                    let out = (self.position(v) - self.centre).dot(side);
-                    soft::ln_sigmoid(among) + out / side_softness
+                    let more_concave = share - concavity[v as usize];
+                    let out = (self.position(v) - self.centre).dot(side) / side_softness;
+                    let concave = match pick {
+                        Pick::MostConcave(_) => more_concave / (CONCAVITY_SOFTNESS * spread),
+                        // Among the most concave: a gate, not a measure.
+                        Pick::Farthest(_) => {
+                            soft::ln_sigmoid(more_concave / (CONCAVE_SHARE_SOFTNESS * spread))
+                        }
+                    };
+                    concave + out
                 })
             }
         };
