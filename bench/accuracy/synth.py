@@ -121,14 +121,15 @@ def make_scan(
     expression: str,
     scanner: Scanner = Scanner(),
     defects: Defects = Defects(),
+    expressions: dict[str, dict[str, float]] = EXPRESSIONS,
 ) -> Scan:
     """One synthetic raw scan of actor `actor` (its identity depends on seed and actor only)
-    making `expression` (one of EXPRESSIONS), with its posed ground truth."""
+    making `expression` (one of `expressions`), with its posed ground truth."""
     identity_rng = np.random.default_rng([seed, actor])
-    rng = np.random.default_rng([seed, actor, list(EXPRESSIONS).index(expression)])
+    rng = np.random.default_rng([seed, actor, list(expressions).index(expression)])
     coefficients = identity_rng.normal(size=len(kit.identity))
     intensity = rng.uniform(0.5, 1.0)
-    weights = {name: intensity * w for name, w in EXPRESSIONS[expression].items()}
+    weights = {name: intensity * w for name, w in expressions[expression].items()}
     head = kit.actor(coefficients, weights)
     side = float(rng.choice([-1.0, 1.0]))
     unit = str(rng.choice(list(UNITS)))
@@ -171,10 +172,15 @@ def resample(head, triangles, landmarks, side: float, scanner: Scanner, rng):
     """The raw scan of a head (cm, Y up, face toward +Z) by the two cameras, the side one
     turned to `side` (+1 or -1), with its noise: positions, triangles, each vertex's ray and
     the cameras. The grid reaches `scanner.neck_below_chin` below the lowest landmark."""
-    cameras = [
-        DepthCamera(view_direction(yaw, scanner.pitch_degrees), head, triangles, scanner.camera_pixel)
-        for yaw in (0.0, side * scanner.side_view_degrees)
-    ]
+    yaws = (0.0, side * scanner.side_view_degrees)
+    views = [view_direction(yaw, scanner.pitch_degrees) for yaw in yaws]
+    return resample_views(head, triangles, landmarks, views, scanner, rng)
+
+
+def resample_views(head, triangles, landmarks, views: list[np.ndarray], scanner: Scanner, rng):
+    """As `resample`, seen by a camera along each of the unit vectors `views` (from the head
+    toward the camera): the same scanner with any number and placement of cameras."""
+    cameras = [DepthCamera(view, head, triangles, scanner.camera_pixel) for view in views]
     bottom = landmarks[:, 1].min() - scanner.neck_below_chin
     grid = CylinderGrid.sample(head, triangles, scanner, bottom)
     seen = seen_by_any(cameras, grid.points, grid.normals, scanner)
@@ -301,6 +307,7 @@ class CylinderGrid:
     hit: np.ndarray  # (H * W,) whether the ray hit the head
     rays: np.ndarray  # (H * W, 3) unit horizontal ray direction
     width: int
+    wrap: bool = False  # whether the last column joins the first (a grid all round the subject)
 
     @classmethod
     def sample(cls, positions: np.ndarray, triangles: np.ndarray, scanner: Scanner, bottom: float) -> CylinderGrid:
@@ -335,8 +342,10 @@ class CylinderGrid:
         positions, the triangles and each vertex's ray direction."""
         w = self.width
         rows = len(keep) // w
-        corner = np.arange((rows - 1) * w).reshape(rows - 1, w)[:, :-1].ravel()
-        v00, v01, v10, v11 = corner, corner + 1, corner + w, corner + w + 1  # v01: next column
+        cells = np.arange((rows - 1) * w).reshape(rows - 1, w)
+        corner = (cells if self.wrap else cells[:, :-1]).ravel()
+        v01 = corner - corner % w + (corner + 1) % w  # the next column, round the seam if wrapped
+        v00, v10, v11 = corner, corner + w, v01 + w
 
         def length(i, j):
             d = np.linalg.norm(self.points[i] - self.points[j], axis=1)
