@@ -122,11 +122,15 @@ def make_scan(
     scanner: Scanner = Scanner(),
     defects: Defects = Defects(),
     expressions: dict[str, dict[str, float]] = EXPRESSIONS,
+    rng: np.random.Generator | None = None,
 ) -> Scan:
     """One synthetic raw scan of actor `actor` (its identity depends on seed and actor only)
-    making `expression` (one of `expressions`), with its posed ground truth."""
+    making `expression` (one of `expressions`), with its posed ground truth. `rng` draws the
+    rest (intensity, side camera, unit, pose, noise, defects); by default it is seeded by
+    (seed, actor, expression)."""
     identity_rng = np.random.default_rng([seed, actor])
-    rng = np.random.default_rng([seed, actor, list(expressions).index(expression)])
+    if rng is None:
+        rng = np.random.default_rng([seed, actor, list(expressions).index(expression)])
     coefficients = identity_rng.normal(size=len(kit.identity))
     intensity = rng.uniform(0.5, 1.0)
     weights = {name: intensity * w for name, w in expressions[expression].items()}
