@@ -78,7 +78,7 @@ def varied_defects(rng, scale: float = 1.0) -> Defects:
     """Raw-scan defects in random numbers around synth's (4 islands, 20 spikes, 2 holes, 1%
     duplicated triangles); `scale` shrinks them for scans that come cleaner."""
     return Defects(
-        islands=int(rng.integers(1, 1 + round(6 * scale) + 1)),
+        islands=int(rng.integers(1, round(6 * scale) + 1)),
         spikes=int(rng.integers(0, round(40 * scale) + 1)),
         holes=int(rng.integers(0, round(4 * scale) + 1)),
         duplicate_fraction=float(rng.uniform(0.0, 0.02 * scale)),
@@ -134,11 +134,12 @@ def join(*meshes) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(positions), np.concatenate(triangles)
 
 
-def crop(positions, triangles, rays, keep: np.ndarray):
-    """The triangles whose corners are all kept, on their own vertices."""
-    kept = triangles[keep[triangles].all(axis=1)]
+def submesh(positions, triangles, chosen: np.ndarray, *attributes):
+    """The triangles with all corners chosen, on their own vertices (and those vertices'
+    values of each per-vertex array in `attributes`)."""
+    kept = triangles[chosen[triangles].all(axis=1)]
     used, compact = np.unique(kept, return_inverse=True)
-    return positions[used], compact.reshape(-1, 3), rays[used]
+    return positions[used], compact.reshape(-1, 3), *(a[used] for a in attributes)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -317,13 +318,12 @@ def head_on_shoulders(kit: FaceKit, head: np.ndarray, chest: float, rng):
     loop = neck_loop(head, kit.triangles)
     torso, torso_triangles, bottom = shoulders(head[loop], chest, rng)
     hem, hem_triangles = skirt(head, loop, length=head[loop, 1].min() - bottom - 0.5)
-    centre = head[loop].mean(axis=0)
+    middle = (head[loop].min(axis=0) + head[loop].max(axis=0)) / 2
     positions, triangles = join(
         (head, kit.triangles),
-        (hem, outward(hem, hem_triangles, centre)),
-        (torso, outward(torso, torso_triangles, centre)),
+        (hem, outward(hem, hem_triangles, middle)),
+        (torso, outward(torso, torso_triangles, middle)),
     )
-    middle = (head[loop].min(axis=0) + head[loop].max(axis=0)) / 2
     return positions, triangles, bottom, middle
 
 
@@ -426,7 +426,7 @@ def face_crop(kit: FaceKit, seed: int, index: int, spacing_scale: float = 1.0) -
     radius = max(rng.uniform(8.0, 10.0), np.linalg.norm(chin - nose) + 0.5)
     below_chin = rng.uniform(1.0, 3.0)
     keep = (np.linalg.norm(positions - nose, axis=1) <= radius) & (positions[:, 1] >= chin[1] - below_chin)
-    positions, triangles, rays = crop(positions, triangles, rays, keep)
+    positions, triangles, rays = submesh(positions, triangles, keep, rays)
     centroid = positions.mean(axis=0)
     seen = truth_seen(cameras, kit, head, scanner) & (np.linalg.norm(truth - nose, axis=1) <= radius)
     seen &= truth[:, 1] >= chin[1] - below_chin
@@ -687,14 +687,6 @@ def hair_shell(kit: FaceKit, head: np.ndarray, truth: np.ndarray, rng):
     return shell[used], compact.reshape(-1, 3), style
 
 
-def submesh(positions, triangles, chosen: np.ndarray, *attributes):
-    """The triangles with all corners chosen, on their own vertices (and those vertices'
-    values of each per-vertex array in `attributes`)."""
-    kept = triangles[chosen[triangles].all(axis=1)]
-    used, compact = np.unique(kept, return_inverse=True)
-    return positions[used], compact.reshape(-1, 3), *(a[used] for a in attributes)
-
-
 def subdivide(positions, triangles, *attributes):
     """One midpoint subdivision: each triangle into four, each per-vertex array in
     `attributes` averaged at the midpoints like the positions."""
@@ -725,7 +717,7 @@ def james_kind(kit: FaceKit, seed: int, index: int, spacing_scale: float = 1.0) 
     if index % 2:
         radius = rng.uniform(7.0, 10.0)
         keep = np.linalg.norm(positions - truth[NOSE_TIP], axis=1) <= radius
-        positions, triangles, _ = crop(positions, triangles, positions, keep)
+        positions, triangles = submesh(positions, triangles, keep)
         seen = np.linalg.norm(truth - truth[NOSE_TIP], axis=1) <= radius
         details["crop_radius_mm"] = 10.0 * radius
         label = f"ball{10.0 * radius:.0f}mm"
