@@ -50,7 +50,7 @@ from synth import (  # noqa: E402
 )
 
 # Part of every cached scan's name: a change to any generator must change it.
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "2"
 
 NOSE_TIP, CHIN = 30, 8
 
@@ -362,7 +362,7 @@ def truth_seen(cameras, kit: FaceKit, head: np.ndarray, scanner: Scanner) -> np.
 
 def whole_head(kit: FaceKit, seed: int, index: int, spacing_scale: float = 1.0) -> Scan:
     """The head all round, the whole neck and the top of the shoulders and chest, seen by 4-8
-    cameras spread round it (plus, half the time, one from above), at 1 mm +-30% at the
+    cameras spread round it (plus, half the time, one from above), at 1.1 mm +-30% at the
     face. The ICT head has no body, so `head_on_shoulders` puts a procedural torso under it.
     What no camera sees (under the chin, inside the ears, often the crown) becomes holes."""
     rng = kind_rng("whole_head", seed, index)
@@ -370,7 +370,7 @@ def whole_head(kit: FaceKit, seed: int, index: int, spacing_scale: float = 1.0) 
     head, weights = actor_head(kit, seed, index, expression, rng)
     truth = head[kit.landmarks]
     scanner = Scanner(
-        spacing=0.1 * spacing_scale * rng.uniform(0.7, 1.3),
+        spacing=0.11 * spacing_scale * rng.uniform(0.7, 1.3),
         noise=rng.uniform(0.005, 0.03),
         camera_pixel=0.1,
         max_view_angle_degrees=rng.uniform(70.0, 80.0),
@@ -511,10 +511,10 @@ def low_res(kit: FaceKit, seed: int, index: int, spacing_scale: float = 1.0) -> 
 
 
 def high_res(kit: FaceKit, seed: int, index: int, spacing_scale: float = 1.0) -> Scan:
-    """A dense two-camera scan: about a million vertices, 0.25 mm (0.22-0.28 mm) between samples
+    """A dense two-camera scan: about a million vertices, 0.275 mm (0.25-0.3 mm) between samples
     at the face. ICT FaceKit's own facets are a few millimetres, so the extra samples add no
     shape: this kind tests the estimate's speed and robustness on a large mesh."""
-    return standard_like("high_res", kit, seed, index, spacing=0.025 * spacing_scale, spread=(0.9, 1.1))
+    return standard_like("high_res", kit, seed, index, spacing=0.0275 * spacing_scale, spread=(0.9, 1.1))
 
 
 # ARKit weights of the expressions kind, at full intensity (a scan uses 50-100% of them).
