@@ -21,6 +21,7 @@ tell a miss from a right result (ROC AUC of 1 - confidence as a score for "core 
 
     .venv/bin/python bench/accuracy/kinds_run.py [--kinds whole_head,face_crop|all] [--count 20]
         [--split tune|held|both] [--json out/kinds.json] [--jobs 1] [--markers ibug68]
+    .venv/bin/python bench/accuracy/kinds_run.py --report out/kinds.json   # its report again
 """
 
 from __future__ import annotations
@@ -231,7 +232,8 @@ def summarize(records: list[dict], kind: str) -> dict:
     reasons: dict[str, list[str]] = {}
     for r in records:
         if r["outcome"] == "refused":
-            reasons.setdefault(reason_kind(r["reason"]), []).append(r["scan"])
+            for problem in problems_of(r["reason"]):
+                reasons.setdefault(problem, []).append(r["scan"])
     return {
         "scans": len(records),
         "right": len(right),
@@ -254,9 +256,12 @@ def summarize(records: list[dict], kind: str) -> dict:
     }
 
 
-def reason_kind(reason: str) -> str:
-    """A refusal's reason with its numbers blanked, so that the same reason groups together."""
-    return re.sub(r"\d+(\.\d+)?", "#", reason)
+def problems_of(reason: str) -> list[str]:
+    """The problems a refusal names ("what: problem; problem; ..."), each with the "what" in
+    front and its numbers blanked, so that the same problem groups together across scans."""
+    what, _, problems = reason.partition(": ")
+    named = [f"{what}: {problem}" for problem in problems.split("; ")] if problems else [what]
+    return [re.sub(r"\d+(\.\d+)?", "#", problem) for problem in named]
 
 
 def median(values: list) -> float | None:
@@ -329,8 +334,11 @@ def print_report(summaries: dict, auc: dict, total: dict) -> None:
         for miss in s["silent_misses"]:
             print(f"silent miss: {miss['scan']} ({split}): core {miss['core_mm']:.1f} mm")
     for (kind, split), s in summaries.items():
+        if s["refused"]:
+            scans = f"{s['refused']} scan{'s' if s['refused'] != 1 else ''}"
+            print(f"refused: {kind} {split}, {scans}, naming (a scan may name several):")
         for reason, scans in s["refusal_reasons"].items():
-            print(f"refused ({kind} {split}, {len(scans)}): {reason}")
+            print(f"  {len(scans):3d}  {reason}")
     print(
         f"\ntotal: {total['scans']} scans, {total['right']} right, {total['silent_misses']} silent misses, "
         f"{total['refused']} refused; estimate {total['seconds'] / 60:.1f} min"
@@ -361,6 +369,7 @@ def parse_arguments() -> argparse.Namespace:
     parser.add_argument("--json", type=Path, help="write the whole report here, per scan too")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1: estimate uses every core)")
     parser.add_argument("--markers", default="ibug68", help="the marker set to estimate (scored by its ibug_NN names)")
+    parser.add_argument("--report", type=Path, help="print the report of a run saved by --json, estimating nothing")
     args = parser.parse_args()
     args.kinds = list(kinds.KINDS) if args.kinds == "all" else args.kinds.split(",")
     unknown = [k for k in args.kinds if k not in kinds.KINDS]
@@ -369,8 +378,28 @@ def parse_arguments() -> argparse.Namespace:
     return args
 
 
+def report(records: list[dict], kind_names: list[str], splits: list[str]) -> dict:
+    """Summaries per kind and split, the confidences' AUC and the totals, printed and returned."""
+    summaries = {
+        (kind, split): summarize([r for r in records if r["kind"] == kind and r["split"] == split], kind)
+        for kind in kind_names
+        for split in splits
+    }
+    auc, total = confidence_auc(records), totals(records)
+    print_report(summaries, auc, total)
+    return {
+        "per_kind": [{"kind": kind, "split": split, **s} for (kind, split), s in summaries.items()],
+        "confidence_auc": auc,
+        "totals": total,
+    }
+
+
 def main() -> int:
     args = parse_arguments()
+    if args.report:
+        saved = json.loads(args.report.read_text())
+        report(saved["scans"], saved["settings"]["kinds"], saved["settings"]["splits"])
+        return 0
     if not kinds.synth.ICT.exists():
         print(f"ICT FaceKit data not found at {kinds.synth.ICT}", file=sys.stderr)
         return 2
@@ -386,29 +415,22 @@ def main() -> int:
     print(f"{len(tasks)} scans: {', '.join(args.kinds)} x {args.count} x {', '.join(splits)}", file=sys.stderr)
     started = time.perf_counter()
     records = run_all(tasks, args.jobs)
-    summaries = {
-        (kind, split): summarize([r for r in records if r["kind"] == kind and r["split"] == split], kind)
-        for kind in args.kinds
-        for split in splits
-    }
-    auc, total = confidence_auc(records), totals(records)
-    total["wall_minutes"] = (time.perf_counter() - started) / 60
-    print_report(summaries, auc, total)
+    minutes = (time.perf_counter() - started) / 60
+    summary = report(records, args.kinds, splits)
     if digest != library_digest():
         print("note: the fidmark module on disk changed during the run (this run used the first one)", file=sys.stderr)
     if args.json:
-        report = {
+        saved = {
             "fidmark": fidmark.__version__,
             "fidmark_module_sha256": digest,
             "generator_version": kinds.GENERATOR_VERSION,
             "settings": {"kinds": args.kinds, "count": args.count, "splits": splits, "markers": args.markers},
-            "per_kind": [{"kind": kind, "split": split, **s} for (kind, split), s in summaries.items()],
-            "confidence_auc": auc,
-            "totals": total,
+            "wall_minutes": minutes,
+            **summary,
             "scans": records,
         }
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report, indent=1, default=plain))
+        args.json.write_text(json.dumps(saved, indent=1, default=plain))
     return 0
 
 
