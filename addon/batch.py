@@ -122,6 +122,7 @@ def main(argv: list[str]) -> int:
     out = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
     failures: list[str] = []
+    partial: list[str] = []  # scans with markers off the scan, and which
     for number, path in enumerate(args.scans, start=1):
         path = path.resolve()
         print(f"[{number}/{len(args.scans)}] {path}", flush=True)
@@ -133,8 +134,12 @@ def main(argv: list[str]) -> int:
             print(f"  failed: {error}", file=sys.stderr, flush=True)
             continue
         print(f"  {summary.message()}, {time.perf_counter() - started:.1f} s", flush=True)
+        if summary.off_scan:
+            partial.append(f"{path.name}: {len(summary.off_scan)} off the scan ({', '.join(summary.off_scan)})")
     done = len(args.scans) - len(failures)
     print(f"fidmark: {done} of {len(args.scans)} scans done, written to {out}")
+    for line in partial:
+        print(f"  markers {line}")
     for line in failures:
         print(f"  failed: {line}", file=sys.stderr)
     return 1 if failures else 0

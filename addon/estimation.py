@@ -48,15 +48,17 @@ class Options:
 class Summary:
     scan: str
     markers: int
-    confidence: float              # of the alignment, 0..1
+    confidence: float              # of the result (alignment and self-checks), 0..1
     weakest: tuple[str, float]     # the marker fidmark is least sure of, and its confidence
     seconds: dict[str, float] = field(default_factory=dict)  # read, estimate, build
+    off_scan: list[str] = field(default_factory=list)  # markers the scan has no surface for
 
     def message(self) -> str:
         name, value = self.weakest
         timing = f" in {sum(self.seconds.values()):.1f} s" if self.seconds else ""
+        off = f"; off the scan: {', '.join(self.off_scan)}" if self.off_scan else ""
         return (f"{self.markers} markers on {self.scan}{timing} "
-                f"(alignment confidence {self.confidence:.2f}, lowest marker {name} {value:.2f})")
+                f"(confidence {self.confidence:.2f}, lowest marker {name} {value:.2f}{off})")
 
 
 def estimate_mesh(mesh: fidmark.Mesh, options: Options, progress=None) -> fidmark.Estimate:
@@ -100,15 +102,17 @@ def apply_estimate(view_layer, scan: bpy.types.Object, estimate: fidmark.Estimat
     if options.keep_clean_copy:
         results.add_clean_copy(scan, collection, estimate.clean_mesh)
 
-    confidence = float(estimate.transform["confidence"])
+    confidence = float(estimate.confidence)
+    off_scan = list(estimate.off_scan)
     scan[results.RESULT_KEY] = {
         "template": options.template or "built-in",
         "marker_set": options.marker_set,
         "markers": len(markers),
         "confidence": confidence,
+        "off_scan": off_scan,
         "vertex_groups": groups,
     }
-    return Summary(scan.name, len(markers), confidence, weakest_marker(markers))
+    return Summary(scan.name, len(markers), confidence, weakest_marker(markers), off_scan=off_scan)
 
 
 def weakest_marker(markers) -> tuple[str, float]:

@@ -42,7 +42,12 @@ class FIDMARK_PT_markers(bpy.types.Panel):
         summary = obj[results.RESULT_KEY]
         box = layout.box()
         box.label(text=f"{summary['markers']} markers ({summary['marker_set']})")
-        box.label(text=f"alignment confidence {summary['confidence']:.2f}")
+        box.label(text=f"confidence {summary['confidence']:.2f}")
+        off_scan = list(summary.get("off_scan", []))
+        if off_scan:
+            box.label(text=f"{len(off_scan)} off the scan:", icon="ERROR")
+            for name in off_scan:
+                box.label(text=f"  {name}")
         box.operator("fidmark.clear_markers", icon="X")
 
 

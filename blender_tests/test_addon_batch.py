@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-JSON_KEYS = {"scan", "markers", "fiducials", "transform", "cleanup", "timings_ms"}
+JSON_KEYS = {
+    "scan", "confidence", "markers", "off_scan", "fiducials", "transform", "checks", "cleanup", "timings_ms",
+}
 
 
 @pytest.fixture

@@ -6,6 +6,7 @@ import contextlib
 import importlib.util
 import io
 import json
+import re
 from pathlib import Path
 
 import bpy
@@ -17,7 +18,9 @@ from addon import results
 
 REPO = Path(__file__).resolve().parents[1]
 SIZE = 128  # small and few samples, so it stays quick; still a few pixels per marker
-ESTIMATE_KEYS = {"markers", "fiducials", "transform", "cleanup", "timings_ms"}
+ESTIMATE_KEYS = {
+    "confidence", "markers", "off_scan", "fiducials", "transform", "checks", "cleanup", "timings_ms",
+}
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +53,7 @@ def test_demo_writes_blend_markers_and_render(demo_out):
         assert (out / name).is_file(), name
         assert str(out / name) in printed
     assert not (out / "scan.blend1").exists()
-    assert "placed 58 mocap markers (alignment confidence 0." in printed
+    assert re.search(r"placed 58 mocap markers \(confidence (0\.\d\d|1\.00), ", printed), printed
     assert "estimate stages (ms): cleanup" in printed
 
 

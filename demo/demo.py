@@ -341,11 +341,13 @@ def main(argv: list[str] | None = None) -> int:
     stages = ", ".join(f"{name} {ms:.0f}" for name, ms in estimate.timings_ms.items()
                        if name != "total")
     print(f"placed {summary.markers} {args.markers} markers "
-          f"(alignment confidence {summary.confidence:.2f}, "
+          f"(confidence {summary.confidence:.2f}, "
           f"lowest marker {summary.weakest[0]} {summary.weakest[1]:.2f}"
           f"{'' if transform['success'] else ', alignment NOT successful'})")
-    for problem in transform["problems"]:
-        print(f"  alignment problem: {problem}")
+    for problem in transform["problems"] + estimate.checks["problems"]:
+        print(f"  problem: {problem}")
+    if summary.off_scan:
+        print(f"  off the scan: {', '.join(summary.off_scan)}")
     groups = scan[results.RESULT_KEY]["vertex_groups"]
     print(f"  {len(empties)} empties and {len(groups)} vertex groups on {scan.name!r}")
     print(f"  estimate stages (ms): {stages}")

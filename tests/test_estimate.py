@@ -64,7 +64,9 @@ def test_the_markers_sit_on_the_face_where_the_landmarks_say(james_estimate: fid
 
 def test_json_has_the_documented_shape(james_estimate: fidmark.Estimate) -> None:
     report = json.loads(james_estimate.to_json())
-    assert set(report) == {"markers", "fiducials", "transform", "cleanup", "timings_ms"}
+    assert set(report) == {
+        "confidence", "markers", "off_scan", "fiducials", "transform", "checks", "cleanup", "timings_ms",
+    }
     first = report["markers"][0]
     assert set(first) >= {"name", "position", "face", "barycentric", "vertex", "confidence"}
     listed = james_estimate.markers.to_list()
@@ -203,3 +205,34 @@ def test_a_failing_progress_callback_raises_its_own_error(james: fidmark.Mesh) -
 
     with pytest.raises(RuntimeError, match="stop at cleanup"):
         fidmark.estimate(james, progress=fail)
+
+
+def test_a_face_crop_is_a_face_and_names_the_markers_off_it(james: fidmark.Mesh) -> None:
+    # james cut to a ball of 80 mm round the nose tip, as face datasets store scans: the eyes,
+    # nose, mouth and chin are there, the upper forehead, the temples and the jaw line are not.
+    full = fidmark.estimate(james)
+    placed = dict(zip(full.markers.names, full.markers.positions))
+    keep = (np.linalg.norm(james.positions[james.triangles] - placed["NOSE_TIP"], axis=2) < 80).all(axis=1)
+    used, corners = np.unique(james.triangles[keep], return_inverse=True)
+    crop = fidmark.estimate(james.positions[used], corners.reshape(-1, 3).astype(np.int32))
+
+    assert full.off_scan == []
+    assert {"FOREHEAD_UP_C", "TEMPLE_L", "TEMPLE_R", "JAW_L", "JAW_R"} <= set(crop.off_scan)
+    assert not {"NOSE_TIP", "MOUTH_CORNER_L", "MOUTH_CORNER_R", "BROW_IN_L", "BROW_IN_R"} & set(crop.off_scan)
+    report = json.loads(crop.to_json())
+    assert report["off_scan"] == crop.off_scan
+    flagged = [m["name"] for m in report["markers"] if m["off_scan"]]
+    assert flagged == crop.off_scan
+    off = np.isin(crop.markers.names, crop.off_scan)
+    assert crop.markers.confidence[off].max() < crop.markers.confidence[~off].min() + 0.3
+    for name in ("NOSE_TIP", "LIP_UP_C", "MOUTH_CORNER_L", "MOUTH_CORNER_R", "BROW_IN_L", "BROW_IN_R"):
+        moved = np.linalg.norm(dict(zip(crop.markers.names, crop.markers.positions))[name] - placed[name])
+        assert moved < 4.0, f"{name} moved {moved:.1f} mm from the whole scan's"
+
+
+def test_the_checks_report_what_they_measured(james_estimate: fidmark.Estimate) -> None:
+    checks = james_estimate.checks
+    assert checks["fiducials_found"] == checks["fiducials"] == 18
+    assert checks["fiducial_turn_degrees"] < 10 and abs(checks["fiducial_scale"] - 1) < 0.1
+    assert checks["confidence"] > 0.5 and checks["problems"] == []
+    assert james_estimate.confidence == min(checks["confidence"], james_estimate.transform["confidence"])

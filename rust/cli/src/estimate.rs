@@ -50,15 +50,20 @@ fn write_text(path: &Path, text: &str) -> Result<(), String> {
     write_atomically(path, |out| out.write_all(text.as_bytes())).map_err(|e| e.to_string())
 }
 
-/// One row per marker, then per fiducial: `kind,name,x,y,z,face,vertex,confidence`.
+/// One row per marker, then per fiducial: `kind,name,x,y,z,face,vertex,confidence,off_scan`
+/// (`off_scan` 1 where the scan has no surface for the point).
 fn csv(found: &Estimate) -> String {
-    let mut out = String::from("kind,name,x,y,z,face,vertex,confidence\n");
+    let mut out = String::from("kind,name,x,y,z,face,vertex,confidence,off_scan\n");
     let mut rows = |kind: &str, points: &[ScanPoint]| {
         for p in points {
             let [x, y, z] = p.position;
             out += &format!(
-                "{kind},{},{x},{y},{z},{},{},{:.4}\n",
-                p.name, p.face, p.vertex, p.confidence
+                "{kind},{},{x},{y},{z},{},{},{:.4},{}\n",
+                p.name,
+                p.face,
+                p.vertex,
+                p.confidence,
+                u8::from(p.off_scan)
             );
         }
     };
@@ -70,10 +75,10 @@ fn csv(found: &Estimate) -> String {
 fn human_report(name: &str, found: &Estimate) -> String {
     let t = &found.timings_ms;
     let mut out = format!(
-        "{name}: {} '{}' markers, alignment confidence {:.2}, scale {:.5} to template metres\n",
+        "{name}: {} '{}' markers, confidence {:.2}, scale {:.5} to template metres\n",
         found.markers.len(),
         found.marker_set,
-        found.alignment.confidence,
+        found.confidence(),
         found.alignment.scan_to_template.scale,
     );
     for p in &found.markers {
@@ -91,6 +96,14 @@ fn human_report(name: &str, found: &Estimate) -> String {
         .collect();
     if !missing.is_empty() {
         out += &format!("fiducials not found: {}\n", missing.join(", "));
+    }
+    let off_scan = found.off_scan();
+    if !off_scan.is_empty() {
+        out += &format!(
+            "off the scan ({}): {}\n",
+            off_scan.len(),
+            off_scan.join(", ")
+        );
     }
     out += &format!(
         "time: {:.0} ms (cleanup {:.0}, align {:.0}, curvature {:.0}, fiducials {:.0}, markers {:.0})\n",

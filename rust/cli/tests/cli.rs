@@ -54,7 +54,16 @@ fn estimate_writes_json_and_csv_for_a_face() {
     assert!(stdout.contains("68 'ibug68' markers"), "{stdout}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    for key in ["markers", "fiducials", "transform", "cleanup", "timings_ms"] {
+    for key in [
+        "confidence",
+        "markers",
+        "off_scan",
+        "fiducials",
+        "transform",
+        "checks",
+        "cleanup",
+        "timings_ms",
+    ] {
         assert!(report.get(key).is_some(), "{key}");
     }
     let first = &report["markers"][0];
@@ -65,7 +74,7 @@ fn estimate_writes_json_and_csv_for_a_face() {
     let rows = std::fs::read_to_string(&csv).unwrap();
     assert_eq!(
         rows.lines().next(),
-        Some("kind,name,x,y,z,face,vertex,confidence")
+        Some("kind,name,x,y,z,face,vertex,confidence,off_scan")
     );
     assert_eq!(
         rows.lines().filter(|l| l.starts_with("marker,")).count(),

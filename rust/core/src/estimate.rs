@@ -9,8 +9,10 @@ use serde::Serialize;
 use thiserror::Error;
 
 use crate::align::{
-    self, AlignError, AlignParams, AlignTarget, Alignment, AlignmentReport, Similarity,
+    self, AlignError, AlignParams, AlignTarget, Alignment, AlignmentReport, CoverageTest, FaceBall,
+    Similarity,
 };
+use crate::checks::{self, Checks};
 use crate::cleanup::{self, Cleaned, CleanupError, CleanupOptions, CleanupReport, NEW};
 use crate::curvature::{self, Curvature};
 use crate::fiducials::{self, AlignedScan, Found};
@@ -63,6 +65,12 @@ pub enum EstimateError {
     NotAFace { reason: String },
 
     #[error(
+        "the markers would be wrong: {reason}; the scan may show too little of the face, or \
+         the face turned away from where the alignment put it"
+    )]
+    Doubtful { reason: String },
+
+    #[error(
         "the scan is {pieces} separate pieces and cleanup keeps only the largest, which has \
          {vertices} vertices, too few to align (it takes {needed}); if the scan is a soup of \
          unconnected triangles, weld its vertices first (in Blender: Merge by Distance)"
@@ -90,6 +98,9 @@ pub struct ScanPoint {
     pub vertex: i64,
     /// 0..1.
     pub confidence: f32,
+    /// The scan has no surface where the point belongs (it lies beyond a crop or over a
+    /// hole); `position` is then the nearest point where the scan ends.
+    pub off_scan: bool,
 }
 
 /// Milliseconds spent in each stage.
@@ -106,9 +117,14 @@ pub struct Timings {
 /// The estimate, ready to serialise (`fidmark estimate --json`).
 #[derive(Clone, Debug, Serialize)]
 pub struct Report {
+    /// 0..1: the alignment's confidence and the checks', the weaker.
+    pub confidence: f64,
     pub markers: Vec<ScanPoint>,
+    /// Names of the markers that fell off the scan (see [`ScanPoint::off_scan`]).
+    pub off_scan: Vec<String>,
     pub fiducials: Vec<ScanPoint>,
     pub transform: AlignmentReport,
+    pub checks: Checks,
     pub cleanup: Option<CleanupReport>,
     pub timings_ms: Timings,
 }
@@ -120,6 +136,8 @@ pub struct Estimate {
     pub markers: Vec<ScanPoint>,
     pub fiducials: Vec<ScanPoint>,
     pub alignment: Alignment,
+    /// The self-checks of the fiducials found ([`crate::checks`]).
+    pub checks: Checks,
     /// The cleaned scan in the scan's coordinates, with its maps to the input.
     pub cleaned: Cleaned,
     /// None when the cleanup was switched off.
@@ -133,11 +151,29 @@ impl Estimate {
         serde_json::to_string_pretty(&self.report()).expect("the report holds only plain data")
     }
 
+    /// 0..1: how far the result can be trusted, the alignment's confidence and the checks',
+    /// the weaker.
+    pub fn confidence(&self) -> f64 {
+        self.alignment.confidence.min(self.checks.confidence)
+    }
+
+    /// Names of the markers that fell off the scan.
+    pub fn off_scan(&self) -> Vec<String> {
+        self.markers
+            .iter()
+            .filter(|m| m.off_scan)
+            .map(|m| m.name.clone())
+            .collect()
+    }
+
     pub fn report(&self) -> Report {
         Report {
+            confidence: self.confidence(),
             markers: self.markers.clone(),
+            off_scan: self.off_scan(),
             fiducials: self.fiducials.clone(),
             transform: self.alignment.report(),
+            checks: self.checks.clone(),
             cleanup: self.cleanup.clone(),
             timings_ms: self.timings_ms.clone(),
         }
@@ -230,6 +266,12 @@ pub fn estimate(
             ),
         });
     }
+    let checks = checks::check(template, &found);
+    if checks.confidence < 0.5 {
+        return Err(EstimateError::Doubtful {
+            reason: checks.problems.join("; "),
+        });
+    }
     timings.fiducials = lap();
 
     progress("markers");
@@ -241,7 +283,7 @@ pub fn estimate(
     })?;
     let placed = transfer::place_markers(&aligned, template, set, &found, &map);
     let scan_side = ScanSide::new(&cleaned, scan);
-    let trust = alignment.confidence as f32;
+    let trust = alignment.confidence.min(checks.confidence) as f32;
     let markers = placed.iter().map(|p| scan_side.point(p, trust)).collect();
     let fiducials = found
         .iter()
@@ -255,6 +297,7 @@ pub fn estimate(
         markers,
         fiducials,
         alignment,
+        checks,
         cleaned,
         cleanup: report,
         timings_ms: timings,
@@ -283,27 +326,211 @@ fn enough_left_to_align(scan: &Mesh, cleaned: &Mesh) -> Result<(), EstimateError
     Ok(())
 }
 
-/// Aligns the scan to the template's face region, the right start for a face-only scan; a
-/// scan of the whole head and neck starts too small against it (its RMS radius is the
-/// head's), so when that fails the whole template is tried and the better fit kept.
+/// Aligns the scan to the template: the global search against the template's face region,
+/// the right start for a face-only scan, then the pose settled on the face alone
+/// ([`align::focus`]). A scan of the whole head and neck starts too small against the face
+/// region (its RMS radius is the head's), so when that fails the search is run against the
+/// whole template too; and when that fails as well, the scan may hold much more than a head
+/// (shoulders, a body), and the head is looked for at the scan's ends ([`find_the_head`]).
+/// The most confident result is kept.
 fn align_to_template(
     scan: &[Vec3],
     template: &Template,
     face_region: &[u32],
     params: &AlignParams,
 ) -> Result<Alignment, AlignError> {
+    let settle = Settle {
+        target: AlignTarget::from_mesh(&template.mesh, Some(face_region))?
+            .with_coverage_of(&face_core(template), CoverageTest::FACE_CORE)?,
+        head: template_ball(template),
+        front: front_ball(template),
+    };
     let face = AlignTarget::from_mesh(&template.mesh, Some(face_region))?;
-    let first = align::align(scan, &face, params)?;
+    let first = settle.from(scan, &align::align(scan, &face, params)?, params)?;
     if first.success {
         return Ok(first);
     }
     let head = AlignTarget::from_mesh(&template.mesh, None)?;
-    let second = align::align(scan, &head, params)?;
-    Ok(if second.confidence > first.confidence {
-        second
-    } else {
-        first
+    let second = settle.from(scan, &align::align(scan, &head, params)?, params)?;
+    let best = more_confident(first, second);
+    if best.success {
+        return Ok(best);
+    }
+    Ok(match find_the_head(scan, &head, &settle, params)? {
+        Some(found) => more_confident(best, found),
+        None => best,
     })
+}
+
+/// The template side of [`align::focus`]: the target the pose is settled on (coverage judged
+/// on the face's core) and the balls cut from the scan, first round the whole template head
+/// (which leaves out shoulders and bodies and gets the scale right), then round its front
+/// (the face, the forehead and the cheeks, as a two-camera scan sees a head: the back of the
+/// head and the ears differ more from one person to the next than the face does, and a head
+/// longer than the template's pulled a whole-head scan's face a few millimetres off).
+struct Settle {
+    target: AlignTarget,
+    head: FaceBall,
+    front: FaceBall,
+}
+
+impl Settle {
+    /// The pose from `start` settled on the head's ball, then on its front's.
+    fn from(
+        &self,
+        scan: &[Vec3],
+        start: &Alignment,
+        params: &AlignParams,
+    ) -> Result<Alignment, AlignError> {
+        let head = self.glance_from(scan, start, align::FOCUS_ROUNDS, params)?;
+        align::focus(
+            scan,
+            &self.target,
+            &head,
+            &self.front,
+            align::FOCUS_ROUNDS,
+            params,
+        )
+    }
+
+    /// The pose from `start` settled on the head's ball for `rounds` rounds only: enough to
+    /// rank the starts of [`find_the_head`].
+    fn glance_from(
+        &self,
+        scan: &[Vec3],
+        start: &Alignment,
+        rounds: usize,
+        params: &AlignParams,
+    ) -> Result<Alignment, AlignError> {
+        align::focus(scan, &self.target, start, &self.head, rounds, params)
+    }
+}
+
+fn more_confident(a: Alignment, b: Alignment) -> Alignment {
+    if b.confidence > a.confidence { b } else { a }
+}
+
+/// A trial of [`find_the_head`] this confident ends the search.
+const HEAD_FOUND: f64 = 0.9;
+
+/// The head in a scan that holds much more ([`align::locate`]): every ball round one of the
+/// scan's ends is aligned on its own with a quicker search, settled on the whole scan, and the
+/// most confident settled once more with the full search's settings. None when no ball holds
+/// enough of the scan to align.
+fn find_the_head(
+    scan: &[Vec3],
+    head: &AlignTarget,
+    settle: &Settle,
+    params: &AlignParams,
+) -> Result<Option<Alignment>, AlignError> {
+    let quick = AlignParams {
+        icosphere_level: 0,
+        max_icosphere_level: 0,
+        refine_points: params.refine_points / 4,
+        ..params.clone()
+    };
+    let mut best: Option<Alignment> = None;
+    for ball in align::locate::head_balls(scan, params.seed) {
+        let inside: Vec<Vec3> = scan.iter().copied().filter(|&p| ball.contains(p)).collect();
+        if inside.len() < align::MIN_SCAN_POINTS.max(quick.refine_points)
+            || inside.len() * 10 > scan.len() * 9
+        {
+            continue;
+        }
+        let coarse = align::align(&inside, head, &quick)?;
+        let trial = settle.glance_from(scan, &coarse, 1, &quick)?;
+        let done = trial.confidence >= HEAD_FOUND;
+        best = Some(match best {
+            Some(b) => more_confident(b, trial),
+            None => trial,
+        });
+        if done {
+            break;
+        }
+    }
+    best.map(|found| settle.from(scan, &found, params))
+        .transpose()
+}
+
+/// The ball the pose is settled on ([`align::focus`]): the smallest around the template's
+/// bounding box centre that holds all of the template. Scan points inside it have their
+/// counterparts on the template (shoulders, a body or a neck longer than the template's are
+/// outside), and the rest of the head inside it anchors the scale: a ball around the face
+/// alone let an open jaw, which lies below the template's chin, stretch the fit by a fifth.
+pub fn template_ball(template: &Template) -> FaceBall {
+    let positions = template.mesh.positions();
+    let low = positions.iter().copied().fold(Vec3::INFINITY, Vec3::min);
+    let high = positions
+        .iter()
+        .copied()
+        .fold(Vec3::NEG_INFINITY, Vec3::max);
+    let centre = (low + high) / 2.0;
+    let radius = positions
+        .iter()
+        .map(|p| p.distance(centre))
+        .fold(0.0, f32::max);
+    FaceBall { centre, radius }
+}
+
+/// Where the front ball's centre lies between the fiducials' centroid (0) and the template
+/// ball's centre (1), and how far beyond its farthest fiducial it reaches.
+const FRONT_BALL_DEPTH: f32 = 0.4;
+const FRONT_BALL_REACH: f32 = 1.2;
+
+/// The ball round the front of the template's head ([`Settle`]): from a little behind the
+/// fiducials' centroid, reaching beyond the chin and the forehead.
+pub fn front_ball(template: &Template) -> FaceBall {
+    let points: Vec<Vec3> = template.fiducials.iter().map(|f| f.position).collect();
+    let fiducials = points.iter().copied().sum::<Vec3>() / points.len().max(1) as f32;
+    let centre = fiducials + FRONT_BALL_DEPTH * (template_ball(template).centre - fiducials);
+    let farthest = points
+        .iter()
+        .map(|p| p.distance(centre))
+        .fold(0.0, f32::max);
+    FaceBall {
+        centre,
+        radius: FRONT_BALL_REACH * farthest,
+    }
+}
+
+/// The core of the template's face: the eyes, the nose, the mouth and the chin, from the
+/// fiducials' span (between the outer eye corners and a little beyond, from the lowest
+/// fiducial to the highest, in front of the eye corners' depth). Every face scan a marker set
+/// can be placed on covers it, however tightly it is cropped; its coverage is what says
+/// whether a scan is enough of a face.
+pub fn face_core(template: &Template) -> Vec<u32> {
+    let (low, high) = fiducial_bounds(template);
+    let (centre, size) = ((low + high) / 2.0, high - low);
+    // The face looks toward -Y: "behind" is larger Y.
+    let back = high.y + 0.25 * size.x;
+    let core = vertices_where(template, |p| {
+        (p.x - centre.x).abs() <= 0.6 * size.x && (low.z..=high.z).contains(&p.z) && p.y <= back
+    });
+    if core.len() >= 100 {
+        core
+    } else {
+        face_region(template)
+    }
+}
+
+/// The corners of the box round the template's fiducials.
+fn fiducial_bounds(template: &Template) -> (Vec3, Vec3) {
+    let points = template.fiducials.iter().map(|f| f.position);
+    let low = points.clone().fold(Vec3::INFINITY, Vec3::min);
+    let high = points.fold(Vec3::NEG_INFINITY, Vec3::max);
+    (low, high)
+}
+
+/// The template's vertices whose positions `keep` holds.
+fn vertices_where(template: &Template, keep: impl Fn(Vec3) -> bool) -> Vec<u32> {
+    template
+        .mesh
+        .positions()
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| keep(**p))
+        .map(|(i, _)| i as u32)
+        .collect()
 }
 
 /// Rounds of the fiducial search: each after the first places its spheres by the similarity
@@ -337,24 +564,15 @@ fn find_fiducials(scan: &AlignedScan, template: &Template) -> Vec<Found> {
 /// right size. (Narrower, chin-to-brow regions made 5 of 10 random poses of the ICT face
 /// settle upside down.)
 pub fn face_region(template: &Template) -> Vec<u32> {
-    let points: Vec<Vec3> = template.fiducials.iter().map(|f| f.position).collect();
-    let low = points.iter().copied().fold(Vec3::INFINITY, Vec3::min);
-    let high = points.iter().copied().fold(Vec3::NEG_INFINITY, Vec3::max);
+    let (low, high) = fiducial_bounds(template);
     let (centre, size) = ((low + high) / 2.0, high - low);
     let half_width = size.x;
     let (bottom, top) = (low.z - 0.5 * size.z, high.z + 0.6 * size.z);
     // The face looks toward -Y: "behind" is larger Y.
     let back = high.y + size.x;
-    let region: Vec<u32> = template
-        .mesh
-        .positions()
-        .iter()
-        .enumerate()
-        .filter(|(_, p)| {
-            (p.x - centre.x).abs() <= half_width && p.z >= bottom && p.z <= top && p.y <= back
-        })
-        .map(|(i, _)| i as u32)
-        .collect();
+    let region = vertices_where(template, |p| {
+        (p.x - centre.x).abs() <= half_width && p.z >= bottom && p.z <= top && p.y <= back
+    });
     if region.len() >= 100 {
         region
     } else {
@@ -458,6 +676,7 @@ impl<'a> ScanSide<'a> {
             barycentric,
             vertex: self.nearest_input_vertex(position, &face_vertices, &barycentric),
             confidence: (placed.confidence * trust).clamp(0.0, 1.0),
+            off_scan: placed.projection == Projection::OffScan,
         }
     }
 

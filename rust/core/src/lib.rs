@@ -5,6 +5,7 @@
 //! the mesh model and topology below.
 
 pub mod align;
+pub mod checks;
 pub mod cleanup;
 pub mod curvature;
 pub mod error;

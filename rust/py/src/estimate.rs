@@ -153,6 +153,26 @@ impl PyEstimate {
         Ok(pythonize::pythonize(py, &self.inner.alignment.report())?)
     }
 
+    /// The self-checks of the fiducials found: counts, the turn, scale and misfit of their
+    /// similarity onto the template's, their asymmetry, `confidence` and `problems`.
+    #[getter]
+    fn checks<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        Ok(pythonize::pythonize(py, &self.inner.checks)?)
+    }
+
+    /// 0..1: the alignment's confidence and the checks', the weaker.
+    #[getter]
+    fn confidence(&self) -> f64 {
+        self.inner.confidence()
+    }
+
+    /// Names of the markers that fell off the scan: it has no surface where they belong (a
+    /// crop, a hole); they sit where the scan ends, with a low confidence.
+    #[getter]
+    fn off_scan(&self) -> Vec<String> {
+        self.inner.off_scan()
+    }
+
     #[getter]
     fn cleanup<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         Ok(pythonize::pythonize(py, &self.inner.cleanup)?)
@@ -176,10 +196,11 @@ impl PyEstimate {
 
     fn __repr__(&self) -> String {
         format!(
-            "fidmark.Estimate({} '{}' markers, alignment confidence {:.2})",
+            "fidmark.Estimate({} '{}' markers, {} off the scan, confidence {:.2})",
             self.inner.markers.len(),
             self.inner.marker_set,
-            self.inner.alignment.confidence
+            self.inner.off_scan().len(),
+            self.inner.confidence()
         )
     }
 }

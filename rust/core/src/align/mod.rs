@@ -24,7 +24,9 @@
 //!    face region the scan covers, and whether a clearly different rotation fits as well. A
 //!    cube, a hand or half a face reports failure instead of a pose.
 
+mod focus;
 mod horn;
+pub mod locate;
 pub(crate) mod search;
 pub(crate) mod target;
 mod tricp;
@@ -33,11 +35,12 @@ use glam::{DMat3, DMat4, DQuat, DVec3, Vec3};
 use serde::Serialize;
 use thiserror::Error;
 
+pub use self::focus::{FOCUS_ROUNDS, FaceBall, focus};
 pub use self::horn::{HornError, absolute_orientation};
 pub use self::search::AlignTimings;
 /// Fewest points a scan may have to be aligned.
 pub(crate) use self::search::MIN_POINTS as MIN_SCAN_POINTS;
-pub use self::target::AlignTarget;
+pub use self::target::{AlignTarget, CoverageTest};
 pub use self::tricp::Overlap;
 
 /// `x -> scale * rotation * x + translation`, in f64 so that chains of them stay exact for
@@ -365,20 +368,33 @@ pub fn refine(
     start: &Similarity,
     params: &AlignParams,
 ) -> Result<Alignment, AlignError> {
+    settle(scan, target, start, None, params, false)
+}
+
+/// Trimmed ICP of `scan` from `start` (scan -> template) to convergence, and the polish's hops
+/// around it with `hops`, concluded with the given distinctness.
+fn settle(
+    scan: &[Vec3],
+    target: &AlignTarget,
+    start: &Similarity,
+    distinctness: Option<f64>,
+    params: &AlignParams,
+    hops: bool,
+) -> Result<Alignment, AlignError> {
     let (normalisation, sample) = prepare(scan, params)?;
     let start = target
         .normalisation
         .forward
         .after(&start.after(&normalisation.forward.inverse()));
-    let best = search::converge(&sample, target, start, params, &mut Default::default());
+    let (best, seeds) = search::settle(&sample, target, start, params, hops);
     Ok(conclude(
         &sample,
         &normalisation,
         target,
         &search::Found {
             best,
-            distinctness: None,
-            seeds: 0,
+            distinctness,
+            seeds,
             timings: AlignTimings::default(),
         },
     ))

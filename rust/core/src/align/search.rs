@@ -18,7 +18,7 @@ use glam::{DQuat, DVec3, Vec3};
 use kiddo::SquaredEuclidean;
 use rayon::prelude::*;
 
-use super::target::{AlignTarget, closest, point_tree};
+use super::target::{AlignTarget, CoverageTest, closest, point_tree};
 use super::tricp::{IcpState, PairMemory, Pairing, trimmed_icp};
 use super::{AlignParams, Similarity};
 
@@ -456,7 +456,7 @@ impl Finalists {
     fn trusted(&self, points: &[Vec3], target: &AlignTarget, params: &AlignParams) -> bool {
         let quality = assess(points, target, &self.winner, self.distinctness());
         quality.relative_rms <= params.acceptable_rms
-            && quality.coverage >= COVERAGE_TRUSTED
+            && quality.coverage >= target.coverage.trusted
             && quality.distinctness >= DISTINCTNESS_TRUSTED
     }
 }
@@ -519,6 +519,25 @@ pub(crate) fn find_pose(sample: &[Vec3], target: &AlignTarget, params: &AlignPar
         distinctness,
         seeds,
         timings,
+    }
+}
+
+/// Trimmed ICP to convergence from `start` and, with `hops`, the polish around it: the global
+/// search's finish, for a pose already found (the focus on the face, `super::focus`).
+/// Returns the pose and the starts tried.
+pub(crate) fn settle(
+    sample: &[Vec3],
+    target: &AlignTarget,
+    start: Similarity,
+    params: &AlignParams,
+    hops: bool,
+) -> (IcpState, usize) {
+    let mut memory = PairMemory::default();
+    let converged = converge(sample, target, start, params, &mut memory);
+    if hops {
+        polish(sample, target, converged, memory, params)
+    } else {
+        (converged, 0)
     }
 }
 
@@ -723,11 +742,11 @@ fn sliding_hops(
 pub(crate) struct Quality {
     pub relative_rms: f64,
     pub coverage: f64,
+    pub coverage_test: CoverageTest,
     pub distinctness: f64,
 }
 
-/// Coverage and distinctness from which the confidence trusts them fully.
-const COVERAGE_TRUSTED: f64 = 0.65;
+/// Distinctness from which the confidence trusts it fully.
 const DISTINCTNESS_TRUSTED: f64 = 1.5;
 
 /// Distinctness reported when no clearly different pose was found at all.
@@ -771,13 +790,29 @@ pub(crate) fn assess(
     Quality {
         relative_rms: best.mse.sqrt(),
         coverage: covered as f64 / target.region.len() as f64,
+        coverage_test: target.coverage,
         distinctness,
     }
 }
 
-/// `1` at `good`, `0` at `bad`, linear between (either may be the larger).
-fn ramp(value: f64, bad: f64, good: f64) -> f64 {
-    ((value - bad) / (good - bad)).clamp(0.0, 1.0)
+/// `1` at `good`, `0` at `bad`, linear between (either may be the larger); NaN counts as bad.
+pub(crate) fn ramp(value: f64, bad: f64, good: f64) -> f64 {
+    let t = ((value - bad) / (good - bad)).clamp(0.0, 1.0);
+    if t.is_nan() { 0.0 } else { t }
+}
+
+/// A confidence made of tests, each a ramp from failure (0) to trust (1) with the problem it
+/// names: the weakest test, and the problems of every test below one half.
+pub(crate) fn weakest(tests: impl IntoIterator<Item = (f64, String)>) -> (f64, Vec<String>) {
+    let mut confidence: f64 = 1.0;
+    let mut problems = Vec::new();
+    for (score, problem) in tests {
+        confidence = confidence.min(score);
+        if score < 0.5 {
+            problems.push(problem);
+        }
+    }
+    (confidence, problems)
 }
 
 impl Quality {
@@ -793,10 +828,15 @@ impl Quality {
                 ),
             ),
             (
-                ramp(self.coverage, 0.5, COVERAGE_TRUSTED),
+                ramp(
+                    self.coverage,
+                    self.coverage_test.fails,
+                    self.coverage_test.trusted,
+                ),
                 format!(
-                    "the scan covers only {:.0}% of the template's face region: too little of a face to place it",
-                    100.0 * self.coverage
+                    "the scan covers only {:.0}% of {}: too little of a face to place it",
+                    100.0 * self.coverage,
+                    self.coverage_test.what
                 ),
             ),
             (
@@ -807,13 +847,7 @@ impl Quality {
                 ),
             ),
         ];
-        let confidence = tests.iter().map(|t| t.0).fold(1.0, f64::min);
-        let problems = tests
-            .into_iter()
-            .filter(|t| t.0 < 0.5)
-            .map(|t| t.1)
-            .collect();
-        (confidence, problems)
+        weakest(tests)
     }
 }
 

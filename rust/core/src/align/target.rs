@@ -75,6 +75,9 @@ pub struct AlignTarget {
     corners: Vec<[Vec3; 3]>,
     /// Region points, normalised (a subsample of at most [`search::COVERAGE_POINTS`]).
     pub(crate) region: Vec<Vec3>,
+    /// How the region's coverage by the aligned scan is judged: from the fraction at which the
+    /// pose fails to the one at which it is fully trusted, and what the region is called.
+    pub(crate) coverage: CoverageTest,
     /// Template coordinates -> normalised coordinates (centroid and RMS radius of the region).
     pub(crate) normalisation: Normalisation,
     /// The region's axis of least spread, normalised: a face's depth (forward) axis.
@@ -201,6 +204,32 @@ impl Neighbourhoods {
     }
 }
 
+/// How much of a target's region an aligned scan must cover: at `fails` or less the pose is
+/// not trusted at all, from `trusted` on fully; `what` names the region in the problem.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CoverageTest {
+    pub fails: f64,
+    pub trusted: f64,
+    pub what: &'static str,
+}
+
+impl CoverageTest {
+    /// The template's face region reaches to the ears and the forehead, which a scan of the
+    /// face may lack: two thirds of it is plenty.
+    pub const FACE_REGION: Self = Self {
+        fails: 0.5,
+        trusted: 0.65,
+        what: "the template's face region",
+    };
+    /// The face's core (eyes, nose, mouth, chin) is on every face scan, however cropped;
+    /// a right pose covers 0.9 to 1 of it, a pose a centimetre or two off about two thirds.
+    pub const FACE_CORE: Self = Self {
+        fails: 0.7,
+        trusted: 0.85,
+        what: "the face's core (eyes, nose, mouth and chin)",
+    };
+}
+
 impl AlignTarget {
     /// A target from template points and, optionally, the indices of its face region.
     pub fn new(points: &[Vec3], region: Option<&[u32]>) -> Result<Self, AlignError> {
@@ -235,6 +264,7 @@ impl AlignTarget {
             corners: Vec::new(),
             depth_axis: least_spread_axis(&region),
             region,
+            coverage: CoverageTest::FACE_REGION,
             normalisation,
             normals: Vec::new(),
             neighbourhoods: None,
@@ -256,6 +286,32 @@ impl AlignTarget {
         // For the polish's sliding hops (`search::sliding_hops`).
         target.normals = vertex_normals(&target.points, mesh.triangles());
         Ok(target)
+    }
+
+    /// The same target, with coverage judged on the template points `indices` instead of the
+    /// region (the pre-scale stays the region's): the face's core, which every face scan
+    /// must cover, where the region reaches to the ears and the forehead.
+    pub fn with_coverage_of(
+        mut self,
+        indices: &[u32],
+        test: CoverageTest,
+    ) -> Result<Self, AlignError> {
+        let points = indices
+            .iter()
+            .map(|&i| {
+                self.points
+                    .get(i as usize)
+                    .copied()
+                    .ok_or(AlignError::RegionOutOfRange {
+                        index: i as usize,
+                        count: self.points.len(),
+                    })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        check_points(&points, "template region", search::MIN_POINTS)?;
+        self.region = search::subsample(&points, search::COVERAGE_POINTS, 1);
+        self.coverage = test;
+        Ok(self)
     }
 
     /// The closest template point to `p`: on the surface when there is one (among the

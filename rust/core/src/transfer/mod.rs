@@ -185,10 +185,11 @@ pub fn place_markers(
                 .collect();
             let (hit, projection) =
                 project::onto_scan(scan, map, point.position, normal, &neighbours);
-            let fidelity = if projection == Projection::Line {
-                1.0
-            } else {
-                0.7
+            let fidelity = match projection {
+                Projection::Line => 1.0,
+                Projection::Nearest => 0.7,
+                // Where the scan ends, not where the marker is.
+                Projection::OffScan => 0.2,
             };
             Placed {
                 name: point.name.clone(),

@@ -36,7 +36,15 @@ pub enum Projection {
     Line,
     /// To the closest surface point (the line missed).
     Nearest,
+    /// The scan has no surface where the marker belongs (a crop or a hole there): the closest
+    /// surface point is farther than [`OFF_SCAN`], and is only where the scan ends.
+    OffScan,
 }
+
+/// Metres (template space): a warped marker farther than this from every point of the scan
+/// has fallen off it. The surface fit leaves the warped template within a few millimetres of
+/// the scan wherever the scan has surface.
+pub const OFF_SCAN: f32 = 0.008;
 
 /// Warps a template point (with its template normal) and projects it onto the scan.
 pub fn onto_scan(
@@ -52,6 +60,9 @@ pub fn onto_scan(
     let direction = plane_normal(neighbours, warped_normal).unwrap_or(warped_normal);
     let nearest = scan.surface.closest_point(warped);
     let near = nearest.position.distance(warped);
+    if near > OFF_SCAN {
+        return (nearest, Projection::OffScan);
+    }
     match scan.surface.line_hit(warped, direction, REACH) {
         Some(hit) if hit.position.distance(warped) <= LINE_SLACK * near + LINE_ALLOWANCE => {
             (hit, Projection::Line)
