@@ -244,7 +244,7 @@ pub fn estimate(
         .map(|&p| to_template.apply(p))
         .collect();
     let topology = Topology::new(positions.len(), cleaned.mesh.triangles());
-    let (normals, inward) = outward_normals(&positions, &topology);
+    let (normals, inward) = outward_normals(&positions, &topology, &face_ball(template));
     let curvature = outward_curvature(&positions, &topology, inward);
     timings.curvature = lap();
 
@@ -493,6 +493,21 @@ pub fn front_ball(template: &Template) -> FaceBall {
     }
 }
 
+/// The ball round the template's fiducials, reaching 1.3 times as far as the farthest: the
+/// face as face datasets crop it.
+pub fn face_ball(template: &Template) -> FaceBall {
+    let points: Vec<Vec3> = template.fiducials.iter().map(|f| f.position).collect();
+    let centre = points.iter().copied().sum::<Vec3>() / points.len().max(1) as f32;
+    let farthest = points
+        .iter()
+        .map(|p| p.distance(centre))
+        .fold(0.0, f32::max);
+    FaceBall {
+        centre,
+        radius: 1.3 * farthest,
+    }
+}
+
 /// The core of the template's face: the eyes, the nose, the mouth and the chin, from the
 /// fiducials' span (between the outer eye corners and a little beyond, from the lowest
 /// fiducial to the highest, in front of the eye corners' depth). Every face scan a marker set
@@ -598,11 +613,21 @@ fn as_is(mesh: &Mesh) -> Cleaned {
 }
 
 /// Vertex normals turned outward, and whether the winding had them inward. Scans come with
-/// either winding; after alignment the face looks toward -Y, so the normals' mean says which
-/// way out is.
-fn outward_normals(positions: &[Vec3], topology: &Topology) -> (Vec<Vec3>, bool) {
+/// either winding; after alignment the face looks toward -Y, so the mean normal of the face
+/// (the vertices in the ball round the template's fiducials) says which way out is. Of the
+/// face only: over a whole head, a bust or a body the normals point every way and their mean
+/// is nearly nothing, and taking it for the face's turned the normals, and the curvature's
+/// signs, inward on some whole-head scans (eye and mouth corners 6-10 mm off).
+fn outward_normals(positions: &[Vec3], topology: &Topology, face: &FaceBall) -> (Vec<Vec3>, bool) {
     let mut normals = cleanup::normals::vertex_normals(positions, topology.triangles());
-    let inward = normals.iter().map(|n| -n.y).sum::<f32>() < 0.0;
+    let reach = face.radius * face.radius;
+    let facing: f32 = positions
+        .iter()
+        .zip(&normals)
+        .filter(|(p, _)| p.distance_squared(face.centre) <= reach)
+        .map(|(_, n)| -n.y)
+        .sum();
+    let inward = facing < 0.0;
     if inward {
         normals.iter_mut().for_each(|n| *n = -*n);
     }
@@ -721,6 +746,49 @@ mod tests {
             .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
             .collect();
         Mesh::from_triangles(positions, &triangles).unwrap()
+    }
+
+    /// A square grid of `n` x `n` cells of side `size` in the plane y = `y`, centred on
+    /// (`x`, `z`), wound so that its normals point toward +Y.
+    fn sheet(n: u32, size: f32, x: f32, y: f32, z: f32, first: u32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+        let step = size / n as f32;
+        let positions = (0..=n)
+            .flat_map(|i| (0..=n).map(move |j| (i, j)))
+            .map(|(i, j)| {
+                Vec3::new(
+                    x - size / 2.0 + i as f32 * step,
+                    y,
+                    z - size / 2.0 + j as f32 * step,
+                )
+            })
+            .collect();
+        let at = |i: u32, j: u32| first + i * (n + 1) + j;
+        let triangles = (0..n)
+            .flat_map(|i| (0..n).map(move |j| (i, j)))
+            .flat_map(|(i, j)| {
+                [
+                    [at(i, j), at(i, j + 1), at(i + 1, j)],
+                    [at(i + 1, j), at(i, j + 1), at(i + 1, j + 1)],
+                ]
+            })
+            .collect();
+        (positions, triangles)
+    }
+
+    #[test]
+    fn outward_is_decided_by_the_face_not_by_what_surrounds_it() {
+        // The face, wound inward (normals toward +Y, into the head), and far more surface
+        // outside the face ball wound the other way (a back, shoulders): the face decides.
+        let ball = face_ball(&Template::builtin());
+        let (mut positions, mut triangles) =
+            sheet(10, 0.1, ball.centre.x, ball.centre.y, ball.centre.z, 0);
+        let (far, far_triangles) = sheet(40, 1.0, 0.0, 1.0, 0.0, positions.len() as u32);
+        positions.extend(far);
+        triangles.extend(far_triangles.iter().map(|&[a, b, c]| [a, c, b]));
+        let topology = Topology::new(positions.len(), &triangles);
+        let (normals, inward) = outward_normals(&positions, &topology, &ball);
+        assert!(inward);
+        assert!(normals[0].y < -0.99, "{:?}", normals[0]);
     }
 
     #[test]
