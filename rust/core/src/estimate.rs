@@ -343,7 +343,6 @@ fn align_to_template(
         target: AlignTarget::from_mesh(&template.mesh, Some(face_region))?
             .with_coverage_of(&face_core(template), CoverageTest::FACE_CORE)?,
         head: template_ball(template),
-        front: front_ball(template),
     };
     let face = AlignTarget::from_mesh(&template.mesh, Some(face_region))?;
     let first = settle.from(scan, &align::align(scan, &face, params)?, params)?;
@@ -363,34 +362,23 @@ fn align_to_template(
 }
 
 /// The template side of [`align::focus`]: the target the pose is settled on (coverage judged
-/// on the face's core) and the balls cut from the scan, first round the whole template head
-/// (which leaves out shoulders and bodies and gets the scale right), then round its front
-/// (the face, the forehead and the cheeks, as a two-camera scan sees a head: the back of the
-/// head and the ears differ more from one person to the next than the face does, and a head
-/// longer than the template's pulled a whole-head scan's face a few millimetres off).
+/// on the face's core) and the ball cut from the scan round the whole template head, which
+/// leaves out shoulders and bodies and gets the scale right. (A second round on the front of
+/// the head only, tried after it, took james's points 17-67 from 3.8 to 5.0%.)
 struct Settle {
     target: AlignTarget,
     head: FaceBall,
-    front: FaceBall,
 }
 
 impl Settle {
-    /// The pose from `start` settled on the head's ball, then on its front's.
+    /// The pose from `start` settled on the head's ball.
     fn from(
         &self,
         scan: &[Vec3],
         start: &Alignment,
         params: &AlignParams,
     ) -> Result<Alignment, AlignError> {
-        let head = self.glance_from(scan, start, align::FOCUS_ROUNDS, params)?;
-        align::focus(
-            scan,
-            &self.target,
-            &head,
-            &self.front,
-            align::FOCUS_ROUNDS,
-            params,
-        )
+        self.glance_from(scan, start, align::FOCUS_ROUNDS, params)
     }
 
     /// The pose from `start` settled on the head's ball for `rounds` rounds only: enough to
@@ -470,27 +458,6 @@ pub fn template_ball(template: &Template) -> FaceBall {
         .map(|p| p.distance(centre))
         .fold(0.0, f32::max);
     FaceBall { centre, radius }
-}
-
-/// Where the front ball's centre lies between the fiducials' centroid (0) and the template
-/// ball's centre (1), and how far beyond its farthest fiducial it reaches.
-const FRONT_BALL_DEPTH: f32 = 0.4;
-const FRONT_BALL_REACH: f32 = 1.2;
-
-/// The ball round the front of the template's head ([`Settle`]): from a little behind the
-/// fiducials' centroid, reaching beyond the chin and the forehead.
-pub fn front_ball(template: &Template) -> FaceBall {
-    let points: Vec<Vec3> = template.fiducials.iter().map(|f| f.position).collect();
-    let fiducials = points.iter().copied().sum::<Vec3>() / points.len().max(1) as f32;
-    let centre = fiducials + FRONT_BALL_DEPTH * (template_ball(template).centre - fiducials);
-    let farthest = points
-        .iter()
-        .map(|p| p.distance(centre))
-        .fold(0.0, f32::max);
-    FaceBall {
-        centre,
-        radius: FRONT_BALL_REACH * farthest,
-    }
 }
 
 /// The ball round the template's fiducials, reaching 1.3 times as far as the farthest: the
