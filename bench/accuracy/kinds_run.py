@@ -145,6 +145,9 @@ def measure(scan: Scan, kind: str, split: str, index: int, generation_seconds, m
         mm=mm.tolist(),
         pct=pct.tolist(),
         alignment_confidence=transform.get("confidence"),
+        # The result's own (alignment and self-checks, the weaker), where the build has one.
+        confidence=float(getattr(result, "confidence", transform.get("confidence"))),
+        off_scan=list(getattr(result, "off_scan", [])),
         marker_confidence_min=float(confidence.min()),
         marker_confidence_median=float(np.median(confidence)),
         scale=transform.get("scale"),
@@ -294,6 +297,9 @@ def confidence_auc(records: list[dict]) -> dict:
     return {
         "returned": len(returned),
         "misses": int(missed.sum()),
+        "confidence": roc_auc(
+            1.0 - np.array([r.get("confidence", r["alignment_confidence"]) for r in returned]), missed
+        ),
         "alignment_confidence": roc_auc(1.0 - np.array([r["alignment_confidence"] for r in returned]), missed),
         "marker_confidence_median": roc_auc(1.0 - np.array([r["marker_confidence_median"] for r in returned]), missed),
     }
@@ -345,7 +351,8 @@ def print_report(summaries: dict, auc: dict, total: dict) -> None:
     )
     print(
         f"ROC AUC of 1 - confidence for a core error over {RIGHT_MM:g} mm among {auc['returned']} returned "
-        f"({auc['misses']} misses): alignment confidence {number(auc['alignment_confidence'], 0, 3)}, "
+        f"({auc['misses']} misses): confidence {number(auc['confidence'], 0, 3)}, "
+        f"alignment confidence {number(auc['alignment_confidence'], 0, 3)}, "
         f"median marker confidence {number(auc['marker_confidence_median'], 0, 3)}"
     )
 
@@ -387,9 +394,16 @@ def report(records: list[dict], kind_names: list[str], splits: list[str]) -> dic
     }
     auc, total = confidence_auc(records), totals(records)
     print_report(summaries, auc, total)
+    by_split = {split: confidence_auc([r for r in records if r["split"] == split]) for split in splits}
+    for split, split_auc in by_split.items():
+        print(
+            f"  {split} split: {split_auc['returned']} returned, {split_auc['misses']} misses, AUC of the "
+            f"confidence {number(split_auc['confidence'], 0, 3)}"
+        )
     return {
         "per_kind": [{"kind": kind, "split": split, **s} for (kind, split), s in summaries.items()],
         "confidence_auc": auc,
+        "confidence_auc_by_split": by_split,
         "totals": total,
     }
 
