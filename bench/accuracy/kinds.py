@@ -340,6 +340,20 @@ def ring_of_views(rng, low: int = 4, high: int = 8, top_chance: float = 0.5):
     return [view_direction(yaw, pitch) for yaw, pitch in angles], [(yaw % 360, pitch) for yaw, pitch in angles]
 
 
+def scanned_all_round(kit: FaceKit, head, truth, body, body_triangles, views, scanner: Scanner, axis, bottom, rng):
+    """A head on a body scanned all round by `views` (up to 85 degrees over the crown), with the
+    usual defects: positions, triangles, the centroid before the defects, which true points a
+    camera saw, and the defects drawn."""
+    positions, triangles, rays, cameras = scan_all_round(
+        body, body_triangles, truth, views, scanner, axis, bottom, 85.0, rng
+    )
+    centroid = positions.mean(axis=0)
+    seen = truth_seen(cameras, kit, head, scanner)
+    defects = varied_defects(rng)
+    positions, triangles = with_defects(positions, triangles, rays, truth, defects, rng)
+    return positions, triangles, centroid, seen, defects
+
+
 def scan_all_round(positions, triangles, truth, views, scanner: Scanner, axis, bottom: float, top_degrees: float, rng):
     """The raw scan of a subject (cm, Y up, face toward +Z) on a `round_grid` about the
     vertical through `axis`, its dome centred there at eye level, kept where a camera along
@@ -379,13 +393,9 @@ def whole_head(kit: FaceKit, seed: int, index: int, spacing_scale: float = 1.0) 
     chest = rng.uniform(8.0, 14.0)
     body, body_triangles, bottom, axis = head_on_shoulders(kit, head, chest, rng)
     views, angles = ring_of_views(rng)
-    positions, triangles, rays, cameras = scan_all_round(
-        body, body_triangles, truth, views, scanner, axis, bottom, 85.0, rng
+    positions, triangles, centroid, seen, defects = scanned_all_round(
+        kit, head, truth, body, body_triangles, views, scanner, axis, bottom, rng
     )
-    centroid = positions.mean(axis=0)
-    seen = truth_seen(cameras, kit, head, scanner)
-    defects = varied_defects(rng)
-    positions, triangles = with_defects(positions, triangles, rays, truth, defects, rng)
     details = {
         "actor": index,
         "expression": expression,
@@ -761,13 +771,9 @@ def body_scan(kind: str, kit: FaceKit, seed: int, index: int, spacing: float, ca
     )
     body, body_triangles, bottom, axis, placement = head_on_body(kit, head, rng, to_elbows)
     views, angles = ring_of_views(rng, *cameras)
-    positions, triangles, rays, cameras = scan_all_round(
-        body, body_triangles, truth, views, scanner, axis, bottom, 85.0, rng
+    positions, triangles, centroid, seen, defects = scanned_all_round(
+        kit, head, truth, body, body_triangles, views, scanner, axis, bottom, rng
     )
-    centroid = positions.mean(axis=0)
-    seen = truth_seen(cameras, kit, head, scanner)
-    defects = varied_defects(rng)
-    positions, triangles = with_defects(positions, triangles, rays, truth, defects, rng)
     details = {
         "actor": index,
         "expression": expression,
