@@ -1,6 +1,7 @@
 //! The whole method, scan in, marker positions out: cleanup, alignment to the template,
-//! fiducials, marker transfer. Every result is reported in the scan's own coordinates and in
-//! the input mesh's own numbering, so a caller can put it straight back on what it passed in.
+//! fiducials, self-checks of what was found ([`crate::checks`]), marker transfer. Every result
+//! is reported in the scan's own coordinates and in the input mesh's own numbering, so a caller
+//! can put it straight back on what it passed in.
 
 use std::time::Instant;
 

@@ -23,6 +23,11 @@
 //! 4. Confidence ([`Alignment::confidence`]): the trimmed residual, how much of the template's
 //!    face region the scan covers, and whether a clearly different rotation fits as well. A
 //!    cube, a hand or half a face reports failure instead of a pose.
+//!
+//! The estimate goes on from there with two steps of its own: the pose settled on the scan
+//! inside a ball round the template head ([`focus`]), so that shoulders, a body or a crop do not
+//! pull it, and, when the search finds no face at all, the head looked for at the scan's ends
+//! ([`locate`]).
 
 mod focus;
 mod horn;
