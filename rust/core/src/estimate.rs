@@ -10,7 +10,7 @@ use serde::Serialize;
 use thiserror::Error;
 
 use crate::align::{
-    self, AlignError, AlignParams, AlignTarget, Alignment, AlignmentReport, CoverageTest, FaceBall,
+    self, AlignError, AlignParams, AlignTarget, Alignment, AlignmentReport, Ball, CoverageTest,
     Similarity,
 };
 use crate::checks::{self, Checks};
@@ -340,18 +340,24 @@ fn align_to_template(
     face_region: &[u32],
     params: &AlignParams,
 ) -> Result<Alignment, AlignError> {
+    let face = AlignTarget::from_mesh(&template.mesh, Some(face_region))?;
+    let searched = align::align(scan, &face, params)?;
+    // The face target serves the settle too, its coverage judged on the face's core.
     let settle = Settle {
-        target: AlignTarget::from_mesh(&template.mesh, Some(face_region))?
-            .with_coverage_of(&face_core(template), CoverageTest::FACE_CORE)?,
+        target: face.with_coverage_of(&face_core(template), CoverageTest::FACE_CORE)?,
         head: template_ball(template),
     };
-    let face = AlignTarget::from_mesh(&template.mesh, Some(face_region))?;
-    let first = settle.from(scan, &align::align(scan, &face, params)?, params)?;
+    let first = settle.from(scan, &searched, align::FOCUS_ROUNDS, params)?;
     if first.success {
         return Ok(first);
     }
     let head = AlignTarget::from_mesh(&template.mesh, None)?;
-    let second = settle.from(scan, &align::align(scan, &head, params)?, params)?;
+    let second = settle.from(
+        scan,
+        &align::align(scan, &head, params)?,
+        align::FOCUS_ROUNDS,
+        params,
+    )?;
     let best = more_confident(first, second);
     if best.success {
         return Ok(best);
@@ -368,23 +374,13 @@ fn align_to_template(
 /// the head only, tried after it, took james's points 17-67 from 3.8 to 5.0%.)
 struct Settle {
     target: AlignTarget,
-    head: FaceBall,
+    head: Ball,
 }
 
 impl Settle {
-    /// The pose from `start` settled on the head's ball.
+    /// The pose from `start` settled on the head's ball, cutting it again for at most
+    /// `rounds` rounds (one is enough to rank the starts of [`find_the_head`]).
     fn from(
-        &self,
-        scan: &[Vec3],
-        start: &Alignment,
-        params: &AlignParams,
-    ) -> Result<Alignment, AlignError> {
-        self.glance_from(scan, start, align::FOCUS_ROUNDS, params)
-    }
-
-    /// The pose from `start` settled on the head's ball for `rounds` rounds only: enough to
-    /// rank the starts of [`find_the_head`].
-    fn glance_from(
         &self,
         scan: &[Vec3],
         start: &Alignment,
@@ -427,7 +423,7 @@ fn find_the_head(
             continue;
         }
         let coarse = align::align(&inside, head, &quick)?;
-        let trial = settle.glance_from(scan, &coarse, 1, &quick)?;
+        let trial = settle.from(scan, &coarse, 1, &quick)?;
         let done = trial.confidence >= HEAD_FOUND;
         best = Some(match best {
             Some(b) => more_confident(b, trial),
@@ -437,7 +433,7 @@ fn find_the_head(
             break;
         }
     }
-    best.map(|found| settle.from(scan, &found, params))
+    best.map(|found| settle.from(scan, &found, align::FOCUS_ROUNDS, params))
         .transpose()
 }
 
@@ -446,7 +442,7 @@ fn find_the_head(
 /// counterparts on the template (shoulders, a body or a neck longer than the template's are
 /// outside), and the rest of the head inside it anchors the scale: a ball around the face
 /// alone let an open jaw, which lies below the template's chin, stretch the fit by a fifth.
-pub fn template_ball(template: &Template) -> FaceBall {
+pub fn template_ball(template: &Template) -> Ball {
     let positions = template.mesh.positions();
     let low = positions.iter().copied().fold(Vec3::INFINITY, Vec3::min);
     let high = positions
@@ -458,19 +454,19 @@ pub fn template_ball(template: &Template) -> FaceBall {
         .iter()
         .map(|p| p.distance(centre))
         .fold(0.0, f32::max);
-    FaceBall { centre, radius }
+    Ball { centre, radius }
 }
 
 /// The ball round the template's fiducials, reaching 1.3 times as far as the farthest: the
 /// face as face datasets crop it.
-pub fn face_ball(template: &Template) -> FaceBall {
+pub fn face_ball(template: &Template) -> Ball {
     let points: Vec<Vec3> = template.fiducials.iter().map(|f| f.position).collect();
     let centre = points.iter().copied().sum::<Vec3>() / points.len().max(1) as f32;
     let farthest = points
         .iter()
         .map(|p| p.distance(centre))
         .fold(0.0, f32::max);
-    FaceBall {
+    Ball {
         centre,
         radius: 1.3 * farthest,
     }
@@ -586,7 +582,7 @@ fn as_is(mesh: &Mesh) -> Cleaned {
 /// face only: over a whole head, a bust or a body the normals point every way and their mean
 /// is nearly nothing, and taking it for the face's turned the normals, and the curvature's
 /// signs, inward on some whole-head scans (eye and mouth corners 6-10 mm off).
-fn outward_normals(positions: &[Vec3], topology: &Topology, face: &FaceBall) -> (Vec<Vec3>, bool) {
+fn outward_normals(positions: &[Vec3], topology: &Topology, face: &Ball) -> (Vec<Vec3>, bool) {
     let mut normals = cleanup::normals::vertex_normals(positions, topology.triangles());
     let reach = face.radius * face.radius;
     let facing: f32 = positions

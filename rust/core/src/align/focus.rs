@@ -8,7 +8,7 @@
 //! wrong size.
 //!
 //! Once the search has put the face roughly where it belongs, only the scan inside a ball
-//! around the template's face ([`FaceBall`]) is fitted again, against the whole template
+//! around the template's face ([`Ball`]) is fitted again, against the whole template
 //! head, and the ball is cut again from the new pose until it stops moving. Every scan point
 //! in the ball then has a counterpart on the template (the template is a whole head), so the
 //! one-way distance Trimmed ICP measures is fair whatever the scan holds outside the ball or
@@ -19,11 +19,18 @@ use glam::Vec3;
 use super::search::MIN_POINTS;
 use super::{AlignError, AlignParams, AlignTarget, Alignment, Similarity, settle};
 
-/// The part of the template the pose is settled on, in template coordinates.
+/// A ball: the part of the template the pose is settled on (template coordinates), or a part
+/// of a scan that may hold its head (the scan's, [`super::locate`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct FaceBall {
+pub struct Ball {
     pub centre: Vec3,
     pub radius: f32,
+}
+
+impl Ball {
+    pub fn contains(&self, p: Vec3) -> bool {
+        p.distance_squared(self.centre) <= self.radius * self.radius
+    }
 }
 
 /// Rounds of cutting the ball and fitting again at most (what [`focus`] is usually given).
@@ -41,7 +48,7 @@ pub fn focus(
     scan: &[Vec3],
     target: &AlignTarget,
     start: &Alignment,
-    ball: &FaceBall,
+    ball: &Ball,
     rounds: usize,
     params: &AlignParams,
 ) -> Result<Alignment, AlignError> {
@@ -79,17 +86,16 @@ pub fn focus(
 }
 
 /// The scan points that `pose` puts inside the ball.
-fn inside_ball(scan: &[Vec3], pose: &Similarity, ball: &FaceBall) -> Vec<Vec3> {
-    let reach = ball.radius * ball.radius;
+fn inside_ball(scan: &[Vec3], pose: &Similarity, ball: &Ball) -> Vec<Vec3> {
     scan.iter()
         .copied()
-        .filter(|&p| pose.apply(p).distance_squared(ball.centre) <= reach)
+        .filter(|&p| ball.contains(pose.apply(p)))
         .collect()
 }
 
 /// How far the scan under `after` lies from where `before` put it, over the ball (its centre
 /// and the ends of its three axes), as a fraction of the ball's radius.
-fn ball_motion(before: &Similarity, after: &Similarity, ball: &FaceBall) -> f64 {
+fn ball_motion(before: &Similarity, after: &Similarity, ball: &Ball) -> f64 {
     let change = after.after(&before.inverse());
     let r = ball.radius;
     [Vec3::ZERO, Vec3::X * r, Vec3::Y * r, Vec3::Z * r]
@@ -109,7 +115,7 @@ mod tests {
 
     #[test]
     fn a_pose_that_does_not_change_does_not_move_the_ball() {
-        let ball = FaceBall {
+        let ball = Ball {
             centre: Vec3::new(0.0, -0.15, 0.69),
             radius: 0.09,
         };
@@ -123,7 +129,7 @@ mod tests {
 
     #[test]
     fn only_the_points_inside_the_ball_are_cut() {
-        let ball = FaceBall {
+        let ball = Ball {
             centre: Vec3::ZERO,
             radius: 1.0,
         };

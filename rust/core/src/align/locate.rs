@@ -11,20 +11,8 @@
 
 use glam::Vec3;
 
+use super::Ball;
 use super::search;
-
-/// A ball in the scan's own coordinates.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Ball {
-    pub centre: Vec3,
-    pub radius: f32,
-}
-
-impl Ball {
-    pub fn contains(&self, p: Vec3) -> bool {
-        p.distance_squared(self.centre) <= self.radius * self.radius
-    }
-}
 
 /// Points spread over the scan by farthest-point sampling, among which the extremities are
 /// looked for: enough that every end of a body (head, hands, feet, shoulders) has one.

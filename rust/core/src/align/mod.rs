@@ -40,7 +40,7 @@ use glam::{DMat3, DMat4, DQuat, DVec3, Vec3};
 use serde::Serialize;
 use thiserror::Error;
 
-pub use self::focus::{FOCUS_ROUNDS, FaceBall, focus};
+pub use self::focus::{Ball, FOCUS_ROUNDS, focus};
 pub use self::horn::{HornError, absolute_orientation};
 pub use self::search::AlignTimings;
 /// Fewest points a scan may have to be aligned.
