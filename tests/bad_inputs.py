@@ -33,6 +33,8 @@ What each layer is handed, and what fidmark says (x: refused with the message; o
     1,000,000 separate triangles  x      x    x   x        x         1000000 separate pieces
     not a face (a sphere)         x      x    x   x        x         does not look like a face
     moved 10^7 edges off origin   x      x    x   x        x         lies far from the origin
+    faces joining far vertices    x      x    x   x        x         faces refer to the wrong..
+      (a file with a lost vertex line: the faces shifted)
     a face 1000x too big          ok     ok   ok  ok       ok        (same markers, 1000x)
     a third of its faces wound    ok     ok   ok  ok       ok        (same markers)
       the other way
@@ -42,6 +44,9 @@ What each layer is handed, and what fidmark says (x: refused with the message; o
     arrays (Python only)          wrong dtypes and shapes of every argument, one by one
                                   (ARRAY_CASES); odd but valid layouts give the same mesh
                                   (SAME_MESH_ARRAYS)
+    odd but valid files           a byte-order mark (OBJ, PLY), Latin-1 comments and names, CR or
+                                  CR LF line ends (SAME_MESH_FILES): the same mesh as plain text;
+                                  a template with a byte-order mark: the same template
     files                         empty, not a number, binary junk, truncated PLY, a PLY header
                                   claiming 4e9 vertices, an index past 2^32, an index before
                                   the first vertex, .stl, missing (FILE_CASES): fidmark.load,
@@ -222,6 +227,18 @@ def uv_sphere(segments: int = 8) -> Arrays:
     return Arrays.of(positions, faces)
 
 
+def scrambled() -> Arrays:
+    """The bumpy grid with every twentieth vertex's position swapped with another's: faces
+    that join vertices far apart, as a file whose faces refer to the wrong vertices has (an
+    OBJ that lost its first vertex line to a byte-order mark gave james 11% of such edges)."""
+    positions, triangles = bumpy_grid(30)
+    positions = positions.copy()
+    rng = np.random.default_rng(5)
+    for a, b in rng.integers(0, len(positions), size=(len(positions) // 20, 2)):
+        positions[[a, b]] = positions[[b, a]]
+    return Arrays.of_triangles(positions, triangles)
+
+
 def far_from_origin() -> Arrays:
     """The bumpy grid (edges about 0.034) moved 3 x 10^5 off, where 32-bit floats are 0.031
     apart: its shape is rounded away before fidmark sees it, as a georeferenced scan's is."""
@@ -318,6 +335,9 @@ SCAN_CASES = [
                        r"largest, which has 3 vertices"),
              file_format="ply", large=True),
     ScanCase("sphere", uv_sphere, "estimate", _estimate(r"this does not look like a face")),
+    ScanCase("scrambled", scrambled, "estimate",
+             _estimate(r"cleanup failed: [\d.]+% of the scan's edges are over 10 times its "
+                       r"median edge length .*faces refer to the wrong vertices")),
     ScanCase("far-from-origin", far_from_origin, "estimate",
              _estimate(r"cleanup failed: the scan lies far from the origin: its coordinates "
                        r"reach 3.*e5, where 32-bit floats are .* apart")),
@@ -561,6 +581,25 @@ FILE_CASES = [
              Refusal("FileError", r"mesh\.stl: unsupported file type")),
     FileCase("absent.obj", None, Refusal("FileError", r"cannot read .*absent\.obj")),
 ]
+
+# Files that are not bad input though tools write them oddly: each must read as exactly the
+# mesh of its plain spelling (fidmark.load, the CLI, the headless command).
+_QUAD = _TRIANGLE + b"v 1 1 0\nf 1 2 3\nf 2 4 3\n"
+_ASCII_PLY = (b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+              b"property float z\nelement face 1\nproperty list uchar int vertex_indices\n"
+              b"end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+BOM = b"\xef\xbb\xbf"
+
+SAME_MESH_FILES = {
+    # Windows tools write a UTF-8 byte-order mark; it once cost the first vertex.
+    "bom.obj": (BOM + _QUAD, _QUAD),
+    "bom.ply": (BOM + _ASCII_PLY, _ASCII_PLY),
+    # Comments and names need not be UTF-8: Latin-1 "é" in each.
+    "latin1.obj": (b"# scann\xe9 lundi\no t\xeate\nusemtl peau_\xe9\n" + _QUAD, _QUAD),
+    # Classic Mac OS line endings, and Windows ones.
+    "cr.obj": (_QUAD.replace(b"\n", b"\r"), _QUAD),
+    "crlf.obj": (_QUAD.replace(b"\n", b"\r\n"), _QUAD),
+}
 
 # --- templates (fidmark.Template, the CLI, the operator, the headless command) --------------
 

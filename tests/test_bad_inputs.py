@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 import fidmark
-from bad_inputs import (ARRAY_CASES, FILE_CASES, GOOD, SAME_FACE, SAME_MESH_ARRAYS,
-                        SCAN_CASES, TEMPLATE_CASES, TOO_BIG, Arrays, Refusal, ScanCase,
+from bad_inputs import (ARRAY_CASES, BOM, FILE_CASES, GOOD, SAME_FACE, SAME_MESH_ARRAYS,
+                        SAME_MESH_FILES, SCAN_CASES, TEMPLATE_CASES, TOO_BIG, Arrays, Refusal, ScanCase,
                         assert_same_markers_scaled, bumpy_grid, scaled)
 
 REPO = Path(__file__).resolve().parents[1]
@@ -78,6 +78,21 @@ def test_bad_files(case, tmp_path):
     path = case.write(tmp_path)
     message = refused(case.refusal, fidmark.load, path)
     assert str(path) in message
+
+
+@pytest.mark.parametrize("name", SAME_MESH_FILES)
+def test_odd_but_valid_files_give_the_same_mesh(name, tmp_path):
+    odd, plain = SAME_MESH_FILES[name]
+    (tmp_path / name).write_bytes(odd)
+    (tmp_path / f"plain-{name}").write_bytes(plain)
+    assert fidmark.load(tmp_path / name) == fidmark.load(tmp_path / f"plain-{name}")
+
+
+def test_a_template_with_a_byte_order_mark(tmp_path, builtin_json):
+    path = tmp_path / "bom.json"
+    path.write_bytes(BOM + builtin_json.encode())
+    assert fidmark.Template.load(path).to_json() == builtin_json
+    assert fidmark.Template.from_json("\ufeff" + builtin_json).to_json() == builtin_json
 
 
 @pytest.mark.parametrize("case", ARRAY_CASES, ids=ids(ARRAY_CASES))
@@ -196,6 +211,19 @@ def test_cli_refuses_bad_files(cli, case, tmp_path):
                     ["estimate", path, "--json", tmp_path / "markers.json"]):
         refused_by_cli(cli, case.refusal, *command)
     assert sorted(tmp_path.iterdir()) == before
+
+
+@pytest.mark.parametrize("name", SAME_MESH_FILES)
+def test_cli_reads_odd_but_valid_files(cli, name, tmp_path):
+    odd, plain = SAME_MESH_FILES[name]
+    (tmp_path / name).write_bytes(odd)
+    (tmp_path / f"plain-{name}").write_bytes(plain)
+    runs = [subprocess.run([str(cli), "info", str(tmp_path / f), "--json"], capture_output=True,
+                           text=True, timeout=60) for f in (name, f"plain-{name}")]
+    assert [r.returncode for r in runs] == [0, 0], runs[0].stderr
+    odd_info, plain_info = (json.loads(r.stdout) for r in runs)
+    odd_info.pop("path", None), plain_info.pop("path", None)
+    assert odd_info == plain_info
 
 
 @pytest.fixture(scope="module")

@@ -236,3 +236,43 @@ def test_the_checks_report_what_they_measured(james_estimate: fidmark.Estimate) 
     assert checks["fiducial_turn_degrees"] < 10 and abs(checks["fiducial_scale"] - 1) < 0.1
     assert checks["confidence"] > 0.5 and checks["problems"] == []
     assert james_estimate.confidence == min(checks["confidence"], james_estimate.transform["confidence"])
+
+
+@pytest.mark.parametrize("factor", [2.0 ** -20, 2.0 ** 20, 2.0 ** 66])
+def test_the_same_markers_at_every_scale(james: fidmark.Mesh, james_estimate: fidmark.Estimate,
+                                         factor: float) -> None:
+    """The estimate works on the scan scaled to a size of about one by a power of two, so a
+    scan in any units gets the same markers relative to its size: exactly, for a scan scaled
+    by a power of two (about 1e-6, 1e6 and 7e19 here), whose coordinates keep every digit.
+    (Before, the spike step removed 499 triangles of james up to 1e8, 694 at 1e9 and none
+    from 1e10, and at 1e20 squared lengths overflowed.) A power of ten rounds every
+    coordinate anew, and that the markers still follow (0.3 mm at 1e-6, up to 12.8 mm on the
+    jaw at 1e20) is the estimate's sensitivity to its input's last digits, not to scale."""
+    positions = (james.positions.astype(np.float64) * factor).astype(np.float32)
+    scaled = fidmark.Mesh(positions=positions, loop_start=james.loop_start,
+                          loop_total=james.loop_total, corner_vert=james.corner_vert)
+    result = fidmark.estimate(scaled, markers="ibug68")
+    np.testing.assert_array_equal(result.markers.positions / np.float32(factor),
+                                  james_estimate.markers.positions)
+    assert result.confidence == james_estimate.confidence
+    assert result.transform["scale"] * factor == pytest.approx(
+        james_estimate.transform["scale"], rel=1e-12)
+
+
+def test_a_byte_order_mark_costs_no_vertex(james: fidmark.Mesh,
+                                           james_estimate: fidmark.Estimate,
+                                           tmp_path: Path) -> None:
+    """Windows tools write a UTF-8 byte-order mark; read as text it once dropped james's first
+    vertex and shifted every face by one, and the shifted james got markers 9-22 mm off with
+    confidence 1. Now the mark is read past; and a file whose faces are shifted anyway is
+    refused for joining far-apart vertices."""
+    path = tmp_path / "james.obj"
+    path.write_bytes(b"\xef\xbb\xbf" + JAMES.read_bytes())
+    assert fidmark.load(path) == james
+    # The first vertex lost: every face refers to the vertex after the one it meant (faces on
+    # the last vertex, which no longer exists, are left out).
+    triangles = james.triangles
+    kept = triangles[(triangles < len(james.positions) - 1).all(axis=1)]
+    shifted = fidmark.Mesh(positions=james.positions[1:], faces=kept)
+    with pytest.raises(fidmark.EstimateError, match="faces refer to the wrong vertices"):
+        fidmark.estimate(shifted)

@@ -59,7 +59,7 @@ fn main() {
     let turned = orientation::disagreeing(&work).1;
     work.turn(&turned);
     step("orientation", &mut work, None);
-    let keep = components::largest(&work).1;
+    let keep = components::large(&work).1;
     step("components", &mut work, Some(keep));
     let keep = nonmanifold_edges::resolve(&work).1;
     step("non-manifold edges", &mut work, Some(keep));
@@ -71,7 +71,7 @@ fn main() {
         let dropped = work.triangles.iter().zip(keep).filter(|&(_, &k)| !k);
         dropped.flat_map(|(t, _)| *t).collect()
     };
-    let keep = components::largest(&work).1;
+    let keep = components::large(&work).1;
     pinched.extend(removed(&work, &keep));
     step("components 2", &mut work, Some(keep));
     let keep = strips::cut(&work, &options).1;
@@ -84,7 +84,7 @@ fn main() {
     pinched.dedup();
     let keep = nonmanifold_vertices::resolve(&work, &options, Some(&pinched)).1;
     step("non-manifold vertices 2", &mut work, Some(keep));
-    let keep = components::largest(&work).1;
+    let keep = components::large(&work).1;
     step("components 3", &mut work, Some(keep));
     let _ = work.topology();
     step("(topology for holes)", &mut work, None);

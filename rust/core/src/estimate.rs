@@ -185,7 +185,47 @@ impl Estimate {
 const MIN_FIDUCIALS: usize = 6;
 
 /// The pipeline. `progress` is told the name of each stage as it starts.
+///
+/// It runs on the scan scaled by a power of two to a size of about one ([`Mesh::working_unit`]),
+/// and the results are scaled back: a power of two changes no digit of a float, only its
+/// exponent, so every stage sees the same numbers whatever the scan's units, and the few
+/// absolute tolerances they have (a degenerate area, a float's smallest step) mean the same
+/// at every scale. Without it the spike step removed 499 triangles of james at scales up to
+/// 1e8, 694 at 1e9 and none from 1e10, and at 1e20 squared lengths overflowed and james got a
+/// marker 14.6 mm off.
 pub fn estimate(
+    scan: &Mesh,
+    template: &Template,
+    options: &EstimateOptions,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Estimate, EstimateError> {
+    let unit = scan.working_unit();
+    if unit == 1.0 {
+        return estimate_in_working_units(scan, template, options, progress);
+    }
+    let working = scan.scaled(1.0 / unit);
+    let estimate = estimate_in_working_units(&working, template, options, progress)?;
+    Ok(estimate.in_units_of(unit))
+}
+
+impl Estimate {
+    /// The estimate of a scan divided by `unit`, for the scan itself.
+    fn in_units_of(mut self, unit: f32) -> Self {
+        let scale = |p: [f32; 3]| p.map(|c| c * unit);
+        for point in self.markers.iter_mut().chain(self.fiducials.iter_mut()) {
+            point.position = scale(point.position);
+        }
+        let alignment = &mut self.alignment;
+        alignment.scan_to_template.scale /= f64::from(unit);
+        alignment.template_to_scan.scale *= f64::from(unit);
+        alignment.template_to_scan.translation *= f64::from(unit);
+        self.cleaned.mesh = self.cleaned.mesh.scaled(unit);
+        self
+    }
+}
+
+/// [`estimate`] on the scan in its working units.
+fn estimate_in_working_units(
     scan: &Mesh,
     template: &Template,
     options: &EstimateOptions,
@@ -228,28 +268,35 @@ pub fn estimate(
 
     progress("align");
     let face = face_region(template);
-    let alignment = align_to_template(cleaned.mesh.positions(), template, &face, &options.align)?;
-    if !alignment.success {
-        return Err(EstimateError::NotAFace {
-            reason: alignment.problems.join("; "),
-        });
-    }
-    timings.align = lap();
-
-    progress("curvature");
-    let to_template = alignment.scan_to_template;
-    let positions: Vec<Vec3> = cleaned
-        .mesh
-        .positions()
-        .iter()
-        .map(|&p| to_template.apply(p))
-        .collect();
-    let topology = Topology::new(positions.len(), cleaned.mesh.triangles());
-    let (normals, inward) = outward_normals(&positions, &topology, &face_ball(template));
-    let curvature = outward_curvature(&positions, &topology, inward);
-    timings.curvature = lap();
-
-    progress("fiducials");
+    let topology = Topology::new(cleaned.mesh.vertex_count(), cleaned.mesh.triangles());
+    let mut features = StageTimes::default();
+    let posed = pose_on_template(
+        cleaned.mesh.positions(),
+        template,
+        &face,
+        &options.align,
+        &mut |alignment| {
+            pose(
+                &cleaned.mesh,
+                &topology,
+                template,
+                alignment,
+                &mut features,
+                progress,
+            )
+        },
+    )?;
+    timings.align = lap() - features.curvature - features.fiducials;
+    timings.curvature = features.curvature;
+    timings.fiducials = features.fiducials;
+    let Posed {
+        alignment,
+        positions,
+        normals,
+        curvature,
+        found,
+        checks,
+    } = posed;
     let surface = Surface::new(&positions, &topology);
     let aligned = AlignedScan {
         surface: &surface,
@@ -257,23 +304,6 @@ pub fn estimate(
         curvature: &curvature,
         spacing: mean_edge_length(&positions, &topology),
     };
-    let found = find_fiducials(&aligned, template);
-    let found_count = found.iter().filter(|f| f.confidence > 0.0).count();
-    if found_count < MIN_FIDUCIALS {
-        return Err(EstimateError::NotAFace {
-            reason: format!(
-                "only {found_count} of {} fiducial points were found on the scan",
-                found.len()
-            ),
-        });
-    }
-    let checks = checks::check(template, &found);
-    if checks.confidence < 0.5 {
-        return Err(EstimateError::Doubtful {
-            reason: checks.problems.join("; "),
-        });
-    }
-    timings.fiducials = lap();
 
     progress("markers");
     let region = options.surface_fit.then_some(face.as_slice());
@@ -305,8 +335,8 @@ pub fn estimate(
     })
 }
 
-/// Cleanup keeps the largest connected piece of a scan (seed eq. 1). When the scan is all
-/// separate pieces, as a soup of unwelded triangles is, that piece is a triangle or two, and
+/// Cleanup keeps the large connected pieces of a scan (seed eq. 1: the largest). When the
+/// scan is all separate pieces, as a soup of unwelded triangles is, that is a triangle or two, and
 /// the alignment's own complaint ("the scan has 3 points") would not say why a scan of
 /// millions of vertices has 3, nor what to do about it. (The pieces are only counted on this
 /// path, where the estimate is over anyway.)
@@ -327,19 +357,27 @@ fn enough_left_to_align(scan: &Mesh, cleaned: &Mesh) -> Result<(), EstimateError
     Ok(())
 }
 
-/// Aligns the scan to the template: the global search against the template's face region,
+/// Poses the scan on the template: the global search against the template's face region,
 /// the right start for a face-only scan, then the pose settled on the face alone
 /// ([`align::focus`]). A scan of the whole head and neck starts too small against the face
 /// region (its RMS radius is the head's), so when that fails the search is run against the
 /// whole template too; and when that fails as well, the scan may hold much more than a head
-/// (shoulders, a body), and the head is looked for at the scan's ends ([`find_the_head`]).
-/// The most confident result is kept.
-fn align_to_template(
+/// (shoulders, a body), and the head is looked for in balls cut from it ([`find_the_head`]).
+///
+/// A pose is taken only when `judge` finds the fiducials on it and they pass their checks: a
+/// whole head's neck can pull the whole-template fit into a pose that passes the alignment's
+/// own tests and still puts the template's eyes beside the scan's (whole_head, upper_body and
+/// full_body actor 2: "only 4 of 18 fiducial points were found"), and the next way of
+/// searching finds the head. When no pose is taken, the refusal is the most confident
+/// pose's.
+fn pose_on_template(
     scan: &[Vec3],
     template: &Template,
     face_region: &[u32],
     params: &AlignParams,
-) -> Result<Alignment, AlignError> {
+    judge: &mut dyn FnMut(Alignment) -> Result<Posed, EstimateError>,
+) -> Result<Posed, EstimateError> {
+    let mut trials = Trials::default();
     let face = AlignTarget::from_mesh(&template.mesh, Some(face_region))?;
     let searched = align::align(scan, &face, params)?;
     // The face target serves the settle too, its coverage judged on the face's core.
@@ -348,8 +386,8 @@ fn align_to_template(
         head: template_ball(template),
     };
     let first = settle.from(scan, &searched, align::FOCUS_ROUNDS, params)?;
-    if first.success {
-        return Ok(first);
+    if let Some(posed) = trials.judge(first, judge) {
+        return Ok(posed);
     }
     let head = AlignTarget::from_mesh(&template.mesh, None)?;
     let second = settle.from(
@@ -358,13 +396,144 @@ fn align_to_template(
         align::FOCUS_ROUNDS,
         params,
     )?;
-    let best = more_confident(first, second);
-    if best.success {
-        return Ok(best);
+    if let Some(posed) = trials.judge(second, judge) {
+        return Ok(posed);
     }
-    Ok(match find_the_head(scan, &head, &settle, params)? {
-        Some(found) => more_confident(best, found),
-        None => best,
+    match find_the_head(scan, &head, &settle, params, &mut trials, judge)? {
+        Some(posed) => Ok(posed),
+        None => Err(trials.refusal()),
+    }
+}
+
+/// The poses [`pose_on_template`] tried and did not take: the most confident that failed the
+/// alignment's tests, and the most confident that passed them but not the judge, with why.
+#[derive(Default)]
+struct Trials {
+    failed: Option<Alignment>,
+    judged: Option<(f64, EstimateError)>,
+}
+
+impl Trials {
+    /// The pose as `judge` takes it, or None (and it is remembered).
+    fn judge(
+        &mut self,
+        alignment: Alignment,
+        judge: &mut dyn FnMut(Alignment) -> Result<Posed, EstimateError>,
+    ) -> Option<Posed> {
+        if !alignment.success {
+            self.failed = Some(match self.failed.take() {
+                Some(before) => more_confident(before, alignment),
+                None => alignment,
+            });
+            return None;
+        }
+        let confidence = alignment.confidence;
+        match judge(alignment) {
+            Ok(posed) => Some(posed),
+            Err(why) => {
+                self.doubt(confidence, why);
+                None
+            }
+        }
+    }
+
+    /// A pose the judge took that is still not trusted, with why.
+    fn doubt(&mut self, confidence: f64, why: EstimateError) {
+        if self.judged.as_ref().is_none_or(|(c, _)| confidence > *c) {
+            self.judged = Some((confidence, why));
+        }
+    }
+
+    /// Why no pose was taken: the judge's word on the most confident pose it saw, or else
+    /// the alignment's problems with the most confident pose.
+    fn refusal(self) -> EstimateError {
+        match (self.judged, self.failed) {
+            (Some((_, why)), _) => why,
+            (None, Some(failed)) => EstimateError::NotAFace {
+                reason: failed.problems.join("; "),
+            },
+            (None, None) => EstimateError::NotAFace {
+                reason: "no pose of the template fits the scan".into(),
+            },
+        }
+    }
+}
+
+/// The scan posed on the template by one alignment, and the fiducials found on it.
+struct Posed {
+    alignment: Alignment,
+    /// The cleaned scan's vertices in template space.
+    positions: Vec<Vec3>,
+    normals: Vec<Vec3>,
+    curvature: Vec<Curvature>,
+    found: Vec<Found>,
+    checks: Checks,
+}
+
+/// Milliseconds spent on curvature and fiducials, over every pose tried.
+#[derive(Default)]
+struct StageTimes {
+    curvature: f64,
+    fiducials: f64,
+}
+
+/// The scan posed by `alignment`: its curvature, its fiducials, and their checks. Refused
+/// when too few fiducials are found or they fail the checks.
+fn pose(
+    scan: &Mesh,
+    topology: &Topology,
+    template: &Template,
+    alignment: Alignment,
+    times: &mut StageTimes,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Posed, EstimateError> {
+    progress("curvature");
+    let started = Instant::now();
+    let to_template = alignment.scan_to_template;
+    let positions: Vec<Vec3> = scan
+        .positions()
+        .iter()
+        .map(|&p| to_template.apply(p))
+        .collect();
+    let (normals, inward) = outward_normals(&positions, topology, &face_ball(template));
+    let curvature = outward_curvature(&positions, topology, inward);
+    times.curvature += started.elapsed().as_secs_f64() * 1e3;
+
+    progress("fiducials");
+    let started = Instant::now();
+    let found = {
+        let surface = Surface::new(&positions, topology);
+        let aligned = AlignedScan {
+            surface: &surface,
+            normals: &normals,
+            curvature: &curvature,
+            spacing: mean_edge_length(&positions, topology),
+        };
+        find_fiducials(&aligned, template)
+    };
+    times.fiducials += started.elapsed().as_secs_f64() * 1e3;
+    let found_count = found.iter().filter(|f| f.confidence > 0.0).count();
+    if found_count < MIN_FIDUCIALS {
+        return Err(EstimateError::NotAFace {
+            reason: format!(
+                "only {found_count} of {} fiducial points were found on the scan",
+                found.len()
+            ),
+        });
+    }
+    let checks = checks::check(template, &found);
+    if checks.confidence < 0.5 {
+        return Err(EstimateError::Doubtful {
+            reason: checks.problems.join("; "),
+        });
+    }
+    Ok(Posed {
+        alignment,
+        positions,
+        normals,
+        curvature,
+        found,
+        checks,
     })
 }
 
@@ -395,26 +564,33 @@ fn more_confident(a: Alignment, b: Alignment) -> Alignment {
     if b.confidence > a.confidence { b } else { a }
 }
 
-/// A trial of [`find_the_head`] this confident ends the search.
+/// How confident a pose [`find_the_head`] finds must be (the alignment's and the checks', the
+/// weaker) to be taken.
 const HEAD_FOUND: f64 = 0.9;
 
-/// The head in a scan that holds much more ([`align::locate`]): every ball round one of the
-/// scan's ends is aligned on its own with a quicker search, settled on the whole scan, and the
-/// most confident settled once more with the full search's settings. None when no ball holds
-/// enough of the scan to align.
+/// The head in a scan that holds much more ([`align::locate`]): the contents of every ball that
+/// may hold the head are aligned on their own with a quicker search, and the fits that look
+/// like a face are settled on the whole scan and judged. The first pose taken that is
+/// [`HEAD_FOUND`] confident is the answer. One less confident is not taken: of the many balls
+/// tried, one may hold a part of a head that passes for a face (low_res held actor00: 86 mm
+/// off, alignment confidence 0.86, the checks' 0.74, was taken when any judged pose was).
+/// Every pose is judged, not only the most confident: the back of a whole head can fit the
+/// face as well as the face does (whole_head actor 2: alignment confidence 0.99, 2 of 18
+/// fiducials found), and the search goes on past it.
 fn find_the_head(
     scan: &[Vec3],
     head: &AlignTarget,
     settle: &Settle,
     params: &AlignParams,
-) -> Result<Option<Alignment>, AlignError> {
+    trials: &mut Trials,
+    judge: &mut dyn FnMut(Alignment) -> Result<Posed, EstimateError>,
+) -> Result<Option<Posed>, AlignError> {
     let quick = AlignParams {
         icosphere_level: 0,
         max_icosphere_level: 0,
         refine_points: params.refine_points / 4,
         ..params.clone()
     };
-    let mut best: Option<Alignment> = None;
     for ball in align::locate::head_balls(scan, params.seed) {
         let inside: Vec<Vec3> = scan.iter().copied().filter(|&p| ball.contains(p)).collect();
         if inside.len() < align::MIN_SCAN_POINTS.max(quick.refine_points)
@@ -422,20 +598,59 @@ fn find_the_head(
         {
             continue;
         }
-        let coarse = align::align(&inside, head, &quick)?;
-        let trial = settle.from(scan, &coarse, 1, &quick)?;
-        let done = trial.confidence >= HEAD_FOUND;
-        best = Some(match best {
-            Some(b) => more_confident(b, trial),
-            None => trial,
-        });
-        if done {
-            break;
+        // Against the whole head first: a ball round a body's head holds all of it. Then
+        // against the face, as a face crop is: a ball on a frontal bust holds only the front
+        // of the head and some of the shoulders, which the whole head cannot cover 70% of
+        // (frontal 0-4: 0 of 5 found with the head, 5 of 5 with the face; full_body 0-4: 3 of
+        // 5 with the head, 0 with the face).
+        let Some(coarse) = [head, &settle.target]
+            .into_iter()
+            .map(|target| align::align(&inside, target, &quick))
+            .find(|fit| fit.as_ref().map_or(true, promising))
+            .transpose()?
+        else {
+            continue;
+        };
+        // Settled with the full sample: a quarter of it is too sparse on a body's small head
+        // to show the face's core covered (full_body 0: 70% with it, 85% without).
+        let trial = settle.from(scan, &coarse, 1, params)?;
+        if !trial.success {
+            trials.judge(trial, judge);
+            continue;
         }
+        // The full settle can slide a head found on a bust down onto its shoulders
+        // (upper_body 1: the face's core covered 81% before, 74% after): the better is kept.
+        let settled = settle.from(scan, &trial, align::FOCUS_ROUNDS, params)?;
+        let Some(posed) = trials.judge(more_confident(trial, settled), judge) else {
+            continue;
+        };
+        let confidence = posed.alignment.confidence.min(posed.checks.confidence);
+        if confidence >= HEAD_FOUND {
+            return Ok(Some(posed));
+        }
+        trials.doubt(
+            confidence,
+            EstimateError::Doubtful {
+                reason: format!(
+                    "the face was found only in a part cut from the scan, with confidence \
+                     {confidence:.2}, too low to trust a pose found that way"
+                ),
+            },
+        );
     }
-    best.map(|found| settle.from(scan, &found, align::FOCUS_ROUNDS, params))
-        .transpose()
+    Ok(None)
 }
+
+/// A ball's quick fit worth settling: it passed, or it covers most of its target (the whole
+/// head, or the face's core). Settling takes longer than the fit, and a ball round a hand or
+/// a shoulder neither passes nor covers the head.
+fn promising(coarse: &Alignment) -> bool {
+    coarse.success || coarse.coverage >= PROMISING_COVERAGE
+}
+
+/// See [`promising`]: a ball round the head of a full body covered 95% of the template head
+/// with its quick fit; the balls round its hands and feet 0-60%.
+const PROMISING_COVERAGE: f64 = 0.8;
 
 /// The ball the pose is settled on ([`align::focus`]): the smallest around the template's
 /// bounding box centre that holds all of the template. Scan points inside it have their

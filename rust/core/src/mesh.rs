@@ -217,6 +217,36 @@ impl Mesh {
         self.triangles.len()
     }
 
+    /// The power of two nearest the mesh's size (the largest extent of the box round the
+    /// vertices its faces use): the estimate and the cleanup work on the mesh divided by it.
+    pub fn working_unit(&self) -> f32 {
+        let (mut low, mut high) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for &v in self.triangles().iter().flatten() {
+            let p = self.positions()[v as usize];
+            low = low.min(p);
+            high = high.max(p);
+        }
+        let extent = (high - low).max_element();
+        if !(extent.is_finite() && extent > 0.0) {
+            return 1.0;
+        }
+        // Clamped so that the unit and its inverse are finite normal floats.
+        2f32.powi(extent.log2().round().clamp(-120.0, 120.0) as i32)
+    }
+
+    /// The same mesh with every position multiplied by `factor`: exactly, when it is a power
+    /// of two (and nothing overflows).
+    pub fn scaled(&self, factor: f32) -> Self {
+        Self {
+            positions: self.positions.iter().map(|&p| p * factor).collect(),
+            polygons: self.polygons.clone(),
+            corner_uvs: self.corner_uvs.clone(),
+            triangles: self.triangles.clone(),
+            triangle_corners: self.triangle_corners.clone(),
+            triangle_polygon: self.triangle_polygon.clone(),
+        }
+    }
+
     /// The three corner positions of triangle `t`.
     pub fn triangle_points(&self, t: usize) -> [Vec3; 3] {
         self.triangles[t].map(|v| self.positions[v as usize])

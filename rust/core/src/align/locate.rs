@@ -7,7 +7,9 @@
 //! top of a bust or a body), and it is a fraction of the scan's size that does not depend on
 //! the units. So balls are cut around the scan's extremities, in a few sizes, each pulled back
 //! from its extremity so that it holds a head-sized end of the scan; every ball's contents are
-//! aligned on their own, and the best fit found is where the head is.
+//! aligned on their own, and the best fit found is where the head is. A bust is the exception:
+//! its head is near its middle and the shoulders reach farther than the crown, so balls of a
+//! bust head's sizes are also centred on points spread over the whole scan.
 
 use glam::Vec3;
 
@@ -26,13 +28,19 @@ const NEIGHBOURS: usize = 5;
 /// head still aligns (trimming drops the neck and shoulders in it); steps of a factor 1.5 keep
 /// one of them within that of every head size between.
 const RADII: [f32; 5] = [0.6, 0.4, 0.27, 0.18, 0.12];
-/// Extremities tried, the farthest from the scan's centre first: a bust's crown is the
-/// farthest or close behind its shoulders, a body's among its hands and feet.
-const ENDS: usize = 4;
+/// Extremities tried, the farthest from the scan's centre first. A bust's crown is often
+/// behind its shoulders' tips, and an upper body's is behind its elbows and hands, the fifth
+/// or sixth of them: all of a body's ends are tried (it has no more than eight).
+const ENDS: usize = 8;
 /// How far a ball's centre is pulled back from its extremity toward the scan's centre, as a
 /// fraction of its radius: the extremity (the crown) is on the head's surface, its centre
 /// is inward.
 const PULL_BACK: f32 = 0.75;
+/// A bust's head is not at an end: its centre is about a head's radius from the bust's, and
+/// the shoulders' tips reach farther than the crown. Balls centred on the spread points, of
+/// the sizes a bust's head has, hold it from any point on the face.
+const OVER_THE_SCAN: usize = 16;
+const BUST_RADII: [f32; 2] = [0.4, 0.27];
 
 /// Balls that may hold the head, the likeliest first: for each size from the largest, the
 /// balls round the extremities from the farthest from the scan's centre.
@@ -46,22 +54,31 @@ pub fn head_balls(scan: &[Vec3], seed: u64) -> Vec<Ball> {
         .iter()
         .map(|p| p.distance(centre))
         .fold(0.0, f32::max);
-    let mut ends = extremities(&spread(&sample, SPREAD_POINTS), centre);
+    let spread = spread(&sample, SPREAD_POINTS);
+    let mut ends = extremities(&spread, centre);
     ends.truncate(ENDS);
-    RADII
-        .iter()
-        .flat_map(|&fraction| {
-            let radius = fraction * bounding;
-            ends.iter().map(move |&end| {
-                let inward = (centre - end).normalize_or_zero();
-                let pull = (PULL_BACK * radius).min(end.distance(centre));
-                Ball {
-                    centre: end + inward * pull,
-                    radius,
-                }
-            })
+    let round_ends = RADII.iter().flat_map(|&fraction| {
+        let radius = fraction * bounding;
+        ends.iter().map(move |&end| {
+            let inward = (centre - end).normalize_or_zero();
+            let pull = (PULL_BACK * radius).min(end.distance(centre));
+            Ball {
+                centre: end + inward * pull,
+                radius,
+            }
         })
-        .collect()
+    });
+    // The first spread points are spread the widest: every part of the scan is within about
+    // a third of its radius of one of them.
+    let over_the_scan = BUST_RADII.iter().flat_map(|&fraction| {
+        spread[..OVER_THE_SCAN.min(spread.len())]
+            .iter()
+            .map(move |&point| Ball {
+                centre: point,
+                radius: fraction * bounding,
+            })
+    });
+    round_ends.chain(over_the_scan).collect()
 }
 
 /// `count` points spread over `points` by farthest-point sampling, from the first.

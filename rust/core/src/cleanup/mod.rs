@@ -11,7 +11,8 @@
 //! 3. [`duplicates`]: the same triangle twice, and triangles without area;
 //! 4. [`orientation`]: triangles wound against their neighbours are turned to agree (not in
 //!    the paper, whose scans come wound one way);
-//! 5. [`components`]: only the largest connected component is the face (eq. 1);
+//! 5. [`components`]: the large connected components hold the face (eq. 1 keeps only the
+//!    largest; a depth camera parts a bust's head from its shoulders at the chin);
 //! 6. [`nonmanifold_edges`]: edges with more than two faces keep the two largest facet sets
 //!    (eq. 2);
 //! 7. [`nonmanifold_vertices`]: bowties and "pyramids" lose their smaller fan;
@@ -219,6 +220,14 @@ pub enum CleanupError {
         share: f32,
     },
 
+    #[error(
+        "{percent:.1}% of the scan's edges are over {FAR_EDGE} times its median edge length \
+         ({median:.3e}): its faces join vertices that lie far apart, as they do when a file's \
+         faces refer to the wrong vertices (a vertex line lost or unreadable, or indices off \
+         by one); check that the file opens as a surface in Blender"
+    )]
+    Scrambled { percent: f32, median: f32 },
+
     #[error("the cleaned mesh is invalid ({0}); this is a bug in fidmark, please report it")]
     Internal(MeshError),
 }
@@ -251,6 +260,39 @@ fn check_precision(work: &Work) -> Result<(), CleanupError> {
     }
     Ok(())
 }
+
+/// Refuses a scan whose faces join vertices far apart. A scanned surface's edges are all of
+/// a size: on the benchmark's scans and james no more than 1 in 10,000 is over
+/// [`FAR_EDGE`] times the median (spikes, bridged gaps). An OBJ whose first vertex line was
+/// lost (read past as an unknown keyword, as a byte-order mark made it) has every face shifted
+/// by one vertex: 11% of james's edges are, and the mesh is otherwise valid, so it would be
+/// aligned, and once was given markers 9-22 mm off with confidence 1.
+fn check_edges_join_neighbours(work: &Work) -> Result<(), CleanupError> {
+    let Some(median) = median_edge_length(work) else {
+        return Ok(());
+    };
+    let positions = &work.positions;
+    let far = work
+        .triangles
+        .iter()
+        .flat_map(|&[a, b, c]| [[a, b], [b, c], [c, a]])
+        .filter(|&[a, b]| positions[a as usize].distance(positions[b as usize]) > FAR_EDGE * median)
+        .count();
+    let edges = 3 * work.triangles.len();
+    if far as f64 > MAX_FAR_EDGES * edges as f64 {
+        return Err(CleanupError::Scrambled {
+            percent: 100.0 * far as f32 / edges as f32,
+            median,
+        });
+    }
+    Ok(())
+}
+
+/// See [`check_edges_join_neighbours`].
+pub const FAR_EDGE: f32 = 10.0;
+/// See [`check_edges_join_neighbours`]: a hundred times what real scans have, a fifth of what
+/// a shifted james has.
+const MAX_FAR_EDGES: f64 = 0.02;
 
 /// See [`check_precision`]. A scan whose float spacing is 8% of its edges still gives the
 /// same markers (the ICT scan moved 10^4 times its size off); at 80% it fails.
@@ -362,8 +404,48 @@ pub struct Cleaned {
     pub report: CleanupReport,
 }
 
-/// Runs every cleanup step on a scan.
+/// Runs every cleanup step on a scan. The steps run on the scan scaled by a power of two to a
+/// size of about one ([`Mesh::working_unit`]: exact, and the same numbers at every scale), and
+/// the clean mesh is scaled back.
 pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupError> {
+    let unit = mesh.working_unit();
+    if unit == 1.0 {
+        return clean_in_working_units(mesh, options);
+    }
+    match clean_in_working_units(&mesh.scaled(1.0 / unit), options) {
+        Ok(mut cleaned) => {
+            cleaned.mesh = cleaned.mesh.scaled(unit);
+            Ok(cleaned)
+        }
+        Err(error) => Err(error.in_units_of(unit)),
+    }
+}
+
+impl CleanupError {
+    /// The error of a scan divided by `unit`, for the scan itself.
+    fn in_units_of(self, unit: f32) -> Self {
+        match self {
+            CleanupError::FarFromOrigin {
+                reach,
+                step,
+                edge,
+                share,
+            } => CleanupError::FarFromOrigin {
+                reach: reach * unit,
+                step: step * unit,
+                edge: edge * unit,
+                share,
+            },
+            CleanupError::Scrambled { percent, median } => CleanupError::Scrambled {
+                percent,
+                median: median * unit,
+            },
+            other => other,
+        }
+    }
+}
+
+fn clean_in_working_units(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupError> {
     options.check()?;
     let mut work = Work::from_mesh(mesh);
     let mut report = CleanupReport {
@@ -416,9 +498,10 @@ pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupEr
     if inward {
         work.turn_round();
     }
-    let (found, keep) = components::largest(&work);
+    let (found, keep) = components::large(&work);
     removed(&mut work, "small components", found, keep)?;
     check_precision(&work)?;
+    check_edges_join_neighbours(&work)?;
     let (found, keep) = nonmanifold_edges::resolve(&work);
     removed(&mut work, "non-manifold edges", found, keep)?;
     let (found, keep, unresolved) = nonmanifold_vertices::resolve(&work, options, None);
@@ -426,7 +509,7 @@ pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupEr
     // From here on a bowtie can only be pinched at a vertex of a removed triangle (or be
     // one the rounds above left): those are the only ones the second pass looks at.
     let mut pinched = unresolved;
-    let (found, keep) = components::largest(&work);
+    let (found, keep) = components::large(&work);
     pinched.extend(vertices_removed(&work, &keep));
     removed(&mut work, "components split off", found, keep)?;
     let (found, keep) = strips::cut(&work, options);
@@ -445,7 +528,7 @@ pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupEr
         found,
         keep,
     )?;
-    let (found, keep) = components::largest(&work);
+    let (found, keep) = components::large(&work);
     removed(
         &mut work,
         "components split off by border removals",

@@ -639,6 +639,47 @@ fn only_the_largest_component_stays() {
 }
 
 #[test]
+fn a_piece_a_quarter_the_size_of_the_largest_stays() {
+    // A depth camera parts a bust's head from its shoulders: both pieces are kept.
+    let mut scan = grid(40);
+    let shoulders = scan.positions.len() as u32;
+    let head = grid(22);
+    for p in &head.positions {
+        scan.add_vertex(*p + Vec3::new(0.0, 50.0, 0.0));
+    }
+    for (t, uv) in head.triangles.iter().zip(&head.uvs) {
+        scan.push(t.map(|v| v + shoulders), *uv, false);
+    }
+    let outcome = run(&scan, &CleanupOptions::default());
+    assert_eq!(outcome.true_lost, 0);
+    assert_eq!(outcome.cleaned.report.output_components, 2);
+}
+
+#[test]
+fn faces_that_join_far_apart_vertices_are_refused() {
+    // A grid whose faces refer to the wrong vertices here and there, as when an OBJ lost a
+    // vertex line and its faces shifted by one: most of james's faces then join neighbours
+    // in the file's order, which are near, and a tenth join vertices far apart.
+    let scan = grid(30);
+    let count = scan.positions.len();
+    let mut positions = scan.positions.clone();
+    let mut rng = Lcg(5);
+    for _ in 0..count / 20 {
+        let (a, b) = (rng.below(count), rng.below(count));
+        positions.swap(a, b);
+    }
+    let shifted = scan.triangles.clone();
+    let mesh = Mesh::from_triangles(positions, &shifted).unwrap();
+    let err = clean(&mesh, &CleanupOptions::default()).unwrap_err();
+    assert!(matches!(err, CleanupError::Scrambled { .. }), "{err}");
+    assert!(
+        err.to_string()
+            .contains("faces refer to the wrong vertices"),
+        "{err}"
+    );
+}
+
+#[test]
 fn fins_on_non_manifold_edges_are_removed() {
     let mut scan = grid(30);
     inject_fins(&mut scan, 5, &mut Lcg(3));

@@ -65,6 +65,7 @@ pub fn parse_mesh(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh, Fil
     if bytes.is_empty() {
         return Err(FileError::Empty { path: path.into() });
     }
+    let bytes = without_byte_order_mark(bytes);
     let raw = match format {
         Format::Obj => obj::parse(bytes).map_err(|e| FileError::Obj {
             path: path.into(),
@@ -82,6 +83,13 @@ pub fn parse_mesh(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh, Fil
             source,
         }
     })
+}
+
+/// The UTF-8 byte-order mark some Windows tools write at the start of a text file (OBJ, an
+/// ASCII PLY's header, a template's JSON) is not part of the text: read as such, it turned
+/// an OBJ's first vertex line into an unknown keyword and shifted every face by one vertex.
+pub(crate) fn without_byte_order_mark(bytes: &[u8]) -> &[u8] {
+    bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes)
 }
 
 /// Writes a mesh in the given format, atomically.

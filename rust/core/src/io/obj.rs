@@ -32,9 +32,14 @@ pub(crate) fn parse(text: &[u8]) -> Result<RawMesh, ObjSyntaxError> {
             line: number,
             message,
         };
-        let line =
-            std::str::from_utf8(&line).map_err(|_| fail("is not valid UTF-8 text".into()))?;
-        let line = line.split('#').next().unwrap_or("");
+        // Comments, group, object and material names need not be UTF-8 (a Latin-1 accent in
+        // a comment is common, and Blender reads past it): only the lines fidmark reads must be
+        // text.
+        let data = line.split(|&b| b == b'#').next().unwrap_or(&[]);
+        if !is_read(data) {
+            continue;
+        }
+        let line = std::str::from_utf8(data).map_err(|_| fail("is not valid UTF-8 text".into()))?;
         let mut words = line.split_ascii_whitespace();
         match words.next() {
             Some("v") => positions.push(Vec3::from(parse_floats::<3>(&mut words).map_err(fail)?)),
@@ -80,9 +85,21 @@ pub(crate) fn parse(text: &[u8]) -> Result<RawMesh, ObjSyntaxError> {
     })
 }
 
-/// Lines with their 1-based numbers, a trailing backslash joining a line to the next.
+/// Whether a line (its comment cut off) is one fidmark reads: `v`, `vt` or `f`, or a line
+/// whose keyword is not plain ASCII, which may be one of them garbled.
+fn is_read(line: &[u8]) -> bool {
+    let keyword = line
+        .split(|b| b.is_ascii_whitespace())
+        .find(|word| !word.is_empty())
+        .unwrap_or(&[]);
+    matches!(keyword, b"v" | b"vt" | b"f") || !keyword.is_ascii()
+}
+
+/// Lines with their 1-based numbers, a trailing backslash joining a line to the next. Lines
+/// end in LF or CR LF, or, in a file that has no LF at all, in CR (classic Mac OS).
 fn logical_lines(text: &[u8]) -> impl Iterator<Item = (usize, std::borrow::Cow<'_, [u8]>)> {
-    let mut lines = text.split(|&b| b == b'\n').enumerate().peekable();
+    let end = if text.contains(&b'\n') { b'\n' } else { b'\r' };
+    let mut lines = text.split(move |&b| b == end).enumerate().peekable();
     std::iter::from_fn(move || {
         let (i, first) = lines.next()?;
         let first = first.strip_suffix(b"\r").unwrap_or(first);

@@ -242,3 +242,51 @@ fn unknown_extension_and_missing_file() {
         "{err}"
     );
 }
+
+fn obj_bytes(bytes: &[u8]) -> Result<Mesh, FileError> {
+    parse_mesh(bytes, Format::Obj, Path::new("scan.obj"))
+}
+
+#[test]
+fn a_byte_order_mark_is_not_part_of_the_text() {
+    let plain = obj(QUAD_WITH_UVS).unwrap();
+    let marked = [b"\xEF\xBB\xBF".as_slice(), QUAD_WITH_UVS.as_bytes()].concat();
+    assert_eq!(obj_bytes(&marked).unwrap(), plain);
+    // A BOM before a first line that is data: the first vertex was once lost to it.
+    let first_is_data = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+    let marked = [b"\xEF\xBB\xBF".as_slice(), first_is_data.as_bytes()].concat();
+    assert_eq!(obj_bytes(&marked).unwrap(), obj(first_is_data).unwrap());
+    let ascii_ply = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n\
+        property float y\nproperty float z\nelement face 1\n\
+        property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+    let marked = [b"\xEF\xBB\xBF".as_slice(), ascii_ply.as_bytes()].concat();
+    assert_eq!(ply(&marked).unwrap(), ply(ascii_ply.as_bytes()).unwrap());
+}
+
+#[test]
+fn names_and_comments_need_not_be_utf8() {
+    let plain = obj(QUAD_WITH_UVS).unwrap();
+    // Latin-1 "é" (0xE9) in a comment, an object name and a material name.
+    let latin1 = [
+        b"# scann\xE9 le lundi\no visage_\xE9t\xE9\nusemtl peau\xE9\n".as_slice(),
+        QUAD_WITH_UVS.as_bytes(),
+    ]
+    .concat();
+    assert_eq!(obj_bytes(&latin1).unwrap(), plain);
+    // In a line fidmark reads, it is still an error, at that line.
+    let bad = b"v 0 0 0\nv 1 0 0\nv 0 1 \xE9\nf 1 2 3\n";
+    let err = obj_bytes(bad).unwrap_err().to_string();
+    assert!(err.contains("line 3: is not valid UTF-8 text"), "{err}");
+}
+
+#[test]
+fn lines_may_end_in_cr_alone() {
+    let plain = obj(QUAD_WITH_UVS).unwrap();
+    assert_eq!(obj(&QUAD_WITH_UVS.replace('\n', "\r")).unwrap(), plain);
+    assert_eq!(obj(&QUAD_WITH_UVS.replace('\n', "\r\n")).unwrap(), plain);
+    // Line numbers count CR-ended lines too.
+    let err = obj("v 0 0 0\rv 1 0 0\rv 0 1 x\rf 1 2 3\r")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("line 3: 'x' is not a number"), "{err}");
+}

@@ -115,6 +115,7 @@ pub(super) fn parse(text: &str) -> Result<Template, TemplateError> {
             limit: MAX_FILE_BYTES,
         });
     }
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let header: Header =
         serde_json::from_str(text).map_err(|e| TemplateError::Json(e.to_string()))?;
     if header.format.as_deref() != Some(FORMAT) {

@@ -180,3 +180,10 @@ fn hostile_files() {
         .to_string();
     assert!(err.starts_with("cannot read template"), "{err}");
 }
+
+#[test]
+fn a_byte_order_mark_before_the_json_is_read_past() {
+    let json = Template::builtin().to_json();
+    let marked = format!("\u{feff}{json}");
+    assert_eq!(Template::from_json(&marked).unwrap(), Template::builtin());
+}
