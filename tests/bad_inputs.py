@@ -38,6 +38,8 @@ What each layer is handed, and what fidmark says (x: refused with the message; o
     a face 1000x too big          ok     ok   ok  ok       ok        (same markers, 1000x)
     a third of its faces wound    ok     ok   ok  ok       ok        (same markers)
       the other way
+    NaN on vertices no face uses  ok     ok   -   -        -         (same markers; dropped as
+                                                                   unreferenced vertices)
     a face as a triangle soup     ok     ok   ok  ok       ok        (same markers)
       (STL-style: no two triangles share a vertex, as a split at UV seams is in places)
 
@@ -451,7 +453,7 @@ ARRAY_CASES = [
     # float64 past float32's range becomes infinite on the way in, and is found as such.
     ArrayCase("positions-overflow",
               _with(positions=np.where(np.eye(4, 3) > 0, 1e39, P.astype(np.float64))),
-              r"vertex 0 has a non-finite coordinate \(inf, 0, 0\); 3 vertices in all"),
+              r"vertex 0 has a non-finite coordinate \(inf, 0, 0\); 3 vertices that faces use"),
     ArrayCase("positions-ragged", _with(positions=[[0, 0, 0], [1, 0], [1, 1, 0], [0, 1, 0]]),
               r"positions is not array-like: .*inhomogeneous"),
     ArrayCase("positions-masked", _with(positions=_masked_positions()),

@@ -276,3 +276,21 @@ def test_a_byte_order_mark_costs_no_vertex(james: fidmark.Mesh,
     shifted = fidmark.Mesh(positions=james.positions[1:], faces=kept)
     with pytest.raises(fidmark.EstimateError, match="faces refer to the wrong vertices"):
         fidmark.estimate(shifted)
+
+
+def test_nan_vertices_no_face_uses_cost_nothing(james: fidmark.Mesh,
+                                               james_estimate: fidmark.Estimate,
+                                               tmp_path: Path) -> None:
+    """Exporters leave NaN in placeholder vertices no face uses: the scan is not refused for
+    them, they are dropped with the other unreferenced vertices, and the markers are the
+    same (appended after the scan's own vertices, so its numbering stays)."""
+    positions = np.vstack([james.positions, np.full((3, 3), np.nan, np.float32)])
+    padded = fidmark.Mesh(positions=positions, loop_start=james.loop_start,
+                          loop_total=james.loop_total, corner_vert=james.corner_vert)
+    result = fidmark.estimate(padded, markers="ibug68")
+    np.testing.assert_array_equal(result.markers.positions, james_estimate.markers.positions)
+    unreferenced = next(s for s in result.cleanup["steps"] if s["step"] == "unreferenced vertices")
+    assert unreferenced["found"] == 3
+    path = tmp_path / "padded.obj"
+    path.write_bytes(JAMES.read_bytes() + b"v nan nan nan\n")
+    assert fidmark.load(path).positions.shape[0] == james.positions.shape[0] + 1

@@ -15,7 +15,7 @@ pub enum MeshError {
 
     #[error(
         "vertex {vertex} has a non-finite coordinate ({x}, {y}, {z}); \
-         {count} vertices in all are NaN or infinite"
+         {count} vertices that faces use are NaN or infinite"
     )]
     NonFiniteVertex {
         vertex: usize,

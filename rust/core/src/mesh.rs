@@ -155,6 +155,7 @@ impl Mesh {
     ) -> Result<Self, MeshError> {
         check_positions(&positions)?;
         check_polygons(&polygons, positions.len())?;
+        check_used_positions_are_finite(&positions, &polygons)?;
         if let Some(uvs) = &corner_uvs {
             check_uvs(uvs, polygons.corner_vert.len())?;
         }
@@ -264,18 +265,35 @@ fn check_positions(positions: &[Vec3]) -> Result<(), MeshError> {
             limit: INDEX_LIMIT,
         });
     }
-    if let Some(vertex) = positions.iter().position(|p| !p.is_finite()) {
-        let p = positions[vertex];
-        let count = positions.iter().filter(|p| !p.is_finite()).count();
-        return Err(MeshError::NonFiniteVertex {
-            vertex,
-            x: p.x,
-            y: p.y,
-            z: p.z,
-            count,
-        });
-    }
     Ok(())
+}
+
+/// Refuses a non-finite coordinate on a vertex that a face uses. Vertices no face uses are
+/// never computed with (the cleanup drops them first and counts them as unreferenced), and
+/// exporters leave NaN in such placeholders: a scan is not refused for them.
+fn check_used_positions_are_finite(
+    positions: &[Vec3],
+    polygons: &Polygons,
+) -> Result<(), MeshError> {
+    if positions.iter().all(|p| p.is_finite()) {
+        return Ok(());
+    }
+    let mut used = vec![false; positions.len()];
+    for &v in &polygons.corner_vert {
+        used[v as usize] = true;
+    }
+    let bad = |v: usize| used[v] && !positions[v].is_finite();
+    let Some(vertex) = (0..positions.len()).find(|&v| bad(v)) else {
+        return Ok(());
+    };
+    let p = positions[vertex];
+    Err(MeshError::NonFiniteVertex {
+        vertex,
+        x: p.x,
+        y: p.y,
+        z: p.z,
+        count: (0..positions.len()).filter(|&v| bad(v)).count(),
+    })
 }
 
 fn check_polygons(polygons: &Polygons, vertex_count: usize) -> Result<(), MeshError> {
@@ -687,6 +705,24 @@ mod tests {
             err,
             MeshError::NonFiniteVertex {
                 vertex: 2,
+                count: 1,
+                ..
+            }
+        ));
+    }
+
+    #[test]
+    fn non_finite_vertices_no_face_uses_are_not_refused() {
+        let mut positions = square();
+        positions[3] = Vec3::NAN;
+        let mesh = Mesh::from_triangles(positions.clone(), &[[0, 1, 2]]).unwrap();
+        assert_eq!(mesh.vertex_count(), 4);
+        positions[1].x = f32::INFINITY;
+        let err = Mesh::from_triangles(positions, &[[0, 1, 2]]).unwrap_err();
+        assert!(matches!(
+            err,
+            MeshError::NonFiniteVertex {
+                vertex: 1,
                 count: 1,
                 ..
             }
