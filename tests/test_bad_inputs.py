@@ -246,6 +246,49 @@ def test_cli_refuses_bad_templates(cli, case, tmp_path, builtin_json, small_surf
     assert not (tmp_path / "markers.json").exists()
 
 
+def test_cli_refuses_outputs_it_must_not_write(cli, small_surface, tmp_path):
+    """Outputs are checked before the work: over the scan it reads, two at one file, into a
+    folder that does not exist, onto what is not a regular file."""
+    import os
+
+    scan = tmp_path / "scan.obj"
+    scan.write_bytes(small_surface.read_bytes())
+    before = scan.read_bytes()
+    fifo = tmp_path / "pipe.json"
+    os.mkfifo(fifo)
+    (tmp_path / "folder.json").mkdir()
+    cases = [
+        (["estimate", scan, "--json", scan], r"--json .*scan\.obj: that is the scan being read"),
+        (["estimate", scan, "--csv", tmp_path / ".." / tmp_path.name / "scan.obj"],
+         r"that is the scan being read"),
+        (["estimate", scan, "--json", tmp_path / "x", "--csv", tmp_path / "x"],
+         r"--csv .*x and --json .*x name the same file"),
+        (["estimate", scan, "--json", tmp_path / "missing" / "x.json"],
+         r"the folder .*missing does not exist"),
+        (["estimate", scan, "--json", fifo], r"pipe\.json: it exists and is not a regular file"),
+        (["estimate", scan, "--json", tmp_path / "folder.json"], r"is not a regular file"),
+        (["clean", scan, tmp_path / "missing" / "clean.obj"], r"the folder .*missing does not"),
+        (["clean", scan, scan], r"output .*scan\.obj: that is the scan being read"),
+    ]
+    for command, message in cases:
+        started = time.perf_counter()
+        refused_by_cli(cli, Refusal("", message), *command)
+        assert time.perf_counter() - started < 10, f"{command}: the work ran before the check"
+    assert scan.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["folder.json", "pipe.json", "scan.obj"]
+
+
+def test_cli_writes_through_a_symbolic_link(cli, small_surface, tmp_path):
+    target = tmp_path / "real.ply"
+    link = tmp_path / "link.ply"
+    link.symlink_to(target)
+    run = subprocess.run([str(cli), "clean", str(small_surface), str(link)], capture_output=True,
+                         text=True, timeout=60)
+    assert run.returncode == 0, run.stderr
+    assert link.is_symlink() and target.is_file()
+    assert fidmark.load(link) == fidmark.load(target)
+
+
 def test_cli_on_the_same_face_stored_otherwise(cli, ict_too_big, ict_same_face, tmp_path):
     path = tmp_path / "face.ply"
     ict_same_face.save(path)

@@ -5,15 +5,18 @@ use std::path::Path;
 use fidmark_core::cleanup::{self, CleanupOptions, CleanupReport};
 use fidmark_core::io::{Format, read_mesh, write_mesh};
 
+use crate::outputs;
+
 /// Cleans `input`, writes the clean mesh to `output` (format by extension) and prints the
 /// report, as text or JSON.
 pub fn run(input: &Path, output: &Path, json: bool) -> Result<(), String> {
     // Checked before the work, so a typo in the output name costs nothing.
     let format = Format::from_path(output).map_err(|e| e.to_string())?;
+    let target = outputs::check(input, &[("output", output)])?.remove(0);
     let mesh = read_mesh(input).map_err(|e| e.to_string())?;
     let cleaned = cleanup::clean(&mesh, &CleanupOptions::default())
         .map_err(|e| format!("{}: {e}", input.display()))?;
-    write_mesh(output, &cleaned.mesh, format).map_err(|e| e.to_string())?;
+    write_mesh(&target, &cleaned.mesh, format).map_err(|e| e.to_string())?;
     if json {
         let text = serde_json::to_string_pretty(&cleaned.report).map_err(|e| e.to_string())?;
         println!("{text}");

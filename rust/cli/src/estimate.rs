@@ -7,6 +7,8 @@ use fidmark_core::estimate::{Estimate, EstimateOptions, ScanPoint, estimate};
 use fidmark_core::io::{read_mesh, write_atomically};
 use fidmark_core::template::Template;
 
+use crate::outputs;
+
 pub struct Request<'a> {
     pub scan: &'a Path,
     pub template: Option<&'a Path>,
@@ -18,6 +20,13 @@ pub struct Request<'a> {
 }
 
 pub fn run(request: &Request) -> Result<(), String> {
+    let named: Vec<(&str, &Path)> = [("--json", request.json), ("--csv", request.csv)]
+        .into_iter()
+        .filter_map(|(flag, path)| path.map(|p| (flag, p)))
+        .collect();
+    let mut targets = outputs::check(request.scan, &named)?.into_iter();
+    let mut target = |given: Option<&Path>| given.and_then(|_| targets.next());
+    let (json, csv) = (target(request.json), target(request.csv));
     let mesh = read_mesh(request.scan).map_err(|e| e.to_string())?;
     let template = match request.template {
         Some(path) => Template::load(path).map_err(|e| e.to_string())?,
@@ -33,11 +42,11 @@ pub fn run(request: &Request) -> Result<(), String> {
         eprintln!("fidmark: {stage}...")
     })
     .map_err(|e| format!("{}: {e}", request.scan.display()))?;
-    if let Some(path) = request.json {
+    if let Some(path) = &json {
         write_text(path, &found.to_json())?;
     }
-    if let Some(path) = request.csv {
-        write_text(path, &csv(&found))?;
+    if let Some(path) = &csv {
+        write_text(path, &csv_rows(&found))?;
     }
     print!(
         "{}",
@@ -52,7 +61,7 @@ fn write_text(path: &Path, text: &str) -> Result<(), String> {
 
 /// One row per marker, then per fiducial: `kind,name,x,y,z,face,vertex,confidence,off_scan`
 /// (`off_scan` 1 where the scan has no surface for the point).
-fn csv(found: &Estimate) -> String {
+fn csv_rows(found: &Estimate) -> String {
     let mut out = String::from("kind,name,x,y,z,face,vertex,confidence,off_scan\n");
     let mut rows = |kind: &str, points: &[ScanPoint]| {
         for p in points {

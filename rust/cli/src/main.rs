@@ -3,6 +3,7 @@
 mod align;
 mod clean;
 mod estimate;
+mod outputs;
 mod template;
 
 /// mimalloc instead of the system allocator: see the workspace manifest for why.

@@ -1,0 +1,95 @@
+//! The files a command writes, checked before any work is done: a typo in a folder's name, an
+//! output that names the scan itself, or two outputs at one path would otherwise cost a whole
+//! estimate and then lose data (`--json scan.obj` replaced the scan, `--json x --csv x` kept
+//! only the CSV).
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+/// Where each of `outputs` (the command's flag for it, and its path) is written: the path
+/// itself, or the file a symbolic link at it points to (the link is kept, its target written).
+/// Refused: an output at the input's file, two outputs at one file, an output whose folder
+/// does not exist, and one that exists but is not a regular file (a folder, a device, a pipe).
+pub fn check(input: &Path, outputs: &[(&str, &Path)]) -> Result<Vec<PathBuf>, String> {
+    let mut resolved: Vec<PathBuf> = Vec::with_capacity(outputs.len());
+    for &(flag, path) in outputs {
+        let target = followed(path);
+        let folder = match target.parent() {
+            Some(folder) if !folder.as_os_str().is_empty() => folder,
+            _ => Path::new("."),
+        };
+        if !folder.is_dir() {
+            return Err(format!(
+                "{flag} {}: the folder {} does not exist",
+                path.display(),
+                folder.display()
+            ));
+        }
+        if let Ok(metadata) = fs::metadata(&target) {
+            if !metadata.is_file() {
+                return Err(format!(
+                    "{flag} {}: it exists and is not a regular file; give the path of a file",
+                    path.display()
+                ));
+            }
+        }
+        if same_file(&target, input) {
+            return Err(format!(
+                "{flag} {}: that is the scan being read; give another path",
+                path.display()
+            ));
+        }
+        if let Some(before) = resolved.iter().position(|other| same_path(other, &target)) {
+            return Err(format!(
+                "{flag} {} and {} {} name the same file; give each its own",
+                path.display(),
+                outputs[before].0,
+                outputs[before].1.display()
+            ));
+        }
+        resolved.push(target);
+    }
+    Ok(resolved)
+}
+
+/// The file a symbolic link points to (followed all the way, to a file that may not exist
+/// yet), or the path itself.
+fn followed(path: &Path) -> PathBuf {
+    let mut path = path.to_owned();
+    // A loop of links ends here, and the write then fails naming it.
+    for _ in 0..MAX_LINKS {
+        let is_link = fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_symlink());
+        let Some(next) = is_link.then(|| fs::read_link(&path).ok()).flatten() else {
+            break;
+        };
+        path = match path.parent() {
+            Some(folder) => folder.join(next),
+            None => next,
+        };
+    }
+    path
+}
+
+/// Links followed at most (as many as Linux follows).
+const MAX_LINKS: usize = 40;
+
+/// Whether two paths name one existing file (through links and `..`).
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (fs::canonicalize(a), fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
+
+/// Whether two output paths, which may not exist yet, name one file.
+fn same_path(a: &Path, b: &Path) -> bool {
+    let absolute = |p: &Path| -> PathBuf {
+        let folder = p
+            .parent()
+            .filter(|f| !f.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let folder = fs::canonicalize(folder).unwrap_or_else(|_| folder.to_owned());
+        folder.join(p.file_name().unwrap_or_default())
+    };
+    absolute(a) == absolute(b)
+}
