@@ -7,6 +7,8 @@ use fidmark_core::estimate::face_region;
 use fidmark_core::io::read_mesh;
 use fidmark_core::template::Template;
 
+use crate::number::significant;
+
 /// Which template vertices are its face region, as `START:END` (END excluded).
 fn parse_region(text: &str, vertex_count: usize) -> Result<Vec<u32>, String> {
     let bad = || {
@@ -82,7 +84,7 @@ fn human_report(name: &str, found: &Alignment) -> String {
                 axis.z
             ),
         ),
-        ("scale", format!("{:.6}", t.scale)),
+        ("scale", significant(t.scale)),
         (
             "translation",
             format!(

@@ -7,6 +7,7 @@ use fidmark_core::estimate::{Estimate, EstimateOptions, ScanPoint, estimate};
 use fidmark_core::io::{read_mesh, write_atomically};
 use fidmark_core::template::Template;
 
+use crate::number::significant;
 use crate::outputs;
 
 pub struct Request<'a> {
@@ -84,11 +85,11 @@ fn csv_rows(found: &Estimate) -> String {
 fn human_report(name: &str, found: &Estimate) -> String {
     let t = &found.timings_ms;
     let mut out = format!(
-        "{name}: {} '{}' markers, confidence {:.2}, scale {:.5} to template metres\n",
+        "{name}: {} '{}' markers, confidence {:.2}, scale {} to template metres\n",
         found.markers.len(),
         found.marker_set,
         found.confidence(),
-        found.alignment.scan_to_template.scale,
+        significant(found.alignment.scan_to_template.scale),
     );
     for p in &found.markers {
         let [x, y, z] = p.position;

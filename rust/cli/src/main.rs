@@ -3,6 +3,7 @@
 mod align;
 mod clean;
 mod estimate;
+mod number;
 mod outputs;
 mod template;
 
