@@ -58,8 +58,8 @@ fn followed(path: &Path) -> PathBuf {
     let mut path = path.to_owned();
     // A loop of links ends here, and the write then fails naming it.
     for _ in 0..MAX_LINKS {
-        let is_link = fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_symlink());
-        let Some(next) = is_link.then(|| fs::read_link(&path).ok()).flatten() else {
+        // Fails for anything but a link.
+        let Ok(next) = fs::read_link(&path) else {
             break;
         };
         path = match path.parent() {

@@ -9,6 +9,7 @@ use glam::Vec3;
 use serde::Serialize;
 use thiserror::Error;
 
+use crate::align::target::PointTree;
 use crate::align::{
     self, AlignError, AlignParams, AlignTarget, Alignment, AlignmentReport, Ball, CoverageTest,
     Similarity,
@@ -294,15 +295,17 @@ fn estimate_in_working_units(
         positions,
         normals,
         curvature,
+        spacing,
+        tree,
         found,
         checks,
     } = posed;
-    let surface = Surface::new(&positions, &topology);
+    let surface = Surface::with_tree(&positions, &topology, tree);
     let aligned = AlignedScan {
         surface: &surface,
         normals: &normals,
         curvature: &curvature,
-        spacing: mean_edge_length(&positions, &topology),
+        spacing,
     };
 
     progress("markers");
@@ -466,6 +469,10 @@ struct Posed {
     positions: Vec<Vec3>,
     normals: Vec<Vec3>,
     curvature: Vec<Curvature>,
+    /// Mean edge length, in template units.
+    spacing: f32,
+    /// The k-d tree of `positions` the fiducials were found with, kept for the markers.
+    tree: PointTree,
     found: Vec<Found>,
     checks: Checks,
 }
@@ -501,16 +508,18 @@ fn pose(
 
     progress("fiducials");
     let started = Instant::now();
-    let found = {
-        let surface = Surface::new(&positions, topology);
-        let aligned = AlignedScan {
+    let spacing = mean_edge_length(&positions, topology);
+    let surface = Surface::new(&positions, topology);
+    let found = find_fiducials(
+        &AlignedScan {
             surface: &surface,
             normals: &normals,
             curvature: &curvature,
-            spacing: mean_edge_length(&positions, topology),
-        };
-        find_fiducials(&aligned, template)
-    };
+            spacing,
+        },
+        template,
+    );
+    let tree = surface.into_tree();
     times.fiducials += started.elapsed().as_secs_f64() * 1e3;
     let found_count = found.iter().filter(|f| f.confidence > 0.0).count();
     if found_count < MIN_FIDUCIALS {
@@ -532,6 +541,8 @@ fn pose(
         positions,
         normals,
         curvature,
+        spacing,
+        tree,
         found,
         checks,
     })

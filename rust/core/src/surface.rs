@@ -30,11 +30,26 @@ pub struct Surface<'a> {
 
 impl<'a> Surface<'a> {
     pub fn new(positions: &'a [Vec3], topology: &'a Topology) -> Self {
+        Self::with_tree(positions, topology, point_tree(positions))
+    }
+
+    /// The surface with the tree of an earlier [`Surface`] over the same positions
+    /// ([`Surface::into_tree`]), which is not built again.
+    pub(crate) fn with_tree(
+        positions: &'a [Vec3],
+        topology: &'a Topology,
+        tree: PointTree,
+    ) -> Self {
         Self {
             positions,
             topology,
-            tree: point_tree(positions),
+            tree,
         }
+    }
+
+    /// The vertices' k-d tree, for [`Surface::with_tree`].
+    pub(crate) fn into_tree(self) -> PointTree {
+        self.tree
     }
 
     pub fn positions(&self) -> &[Vec3] {

@@ -238,7 +238,7 @@ pub enum CleanupError {
 /// every later step would fail in its own misleading way ("nothing is left after spike
 /// triangles", "does not look like a face"). It is judged on the piece the cleanup keeps:
 /// a stray vertex or island far off costs the scan nothing, since it is dropped anyway.
-fn check_precision(work: &Work) -> Result<(), CleanupError> {
+fn check_precision(work: &Work, edge: f32) -> Result<(), CleanupError> {
     let reach = work
         .triangles
         .iter()
@@ -247,9 +247,6 @@ fn check_precision(work: &Work) -> Result<(), CleanupError> {
         .fold(0.0f32, f32::max);
     // The spacing of floats just below `reach` is at most this.
     let step = reach * f32::EPSILON;
-    let Some(edge) = median_edge_length(work) else {
-        return Ok(());
-    };
     if step > MAX_ROUNDING_SHARE * edge {
         return Err(CleanupError::FarFromOrigin {
             reach,
@@ -267,10 +264,7 @@ fn check_precision(work: &Work) -> Result<(), CleanupError> {
 /// lost (read past as an unknown keyword, as a byte-order mark made it) has every face shifted
 /// by one vertex: 11% of james's edges are, and the mesh is otherwise valid, so it would be
 /// aligned, and once was given markers 9-22 mm off with confidence 1.
-fn check_edges_join_neighbours(work: &Work) -> Result<(), CleanupError> {
-    let Some(median) = median_edge_length(work) else {
-        return Ok(());
-    };
+fn check_edges_join_neighbours(work: &Work, median: f32) -> Result<(), CleanupError> {
     let positions = &work.positions;
     let far = work
         .triangles
@@ -500,8 +494,12 @@ fn clean_in_working_units(mesh: &Mesh, options: &CleanupOptions) -> Result<Clean
     }
     let (found, keep) = components::large(&work);
     removed(&mut work, "small components", found, keep)?;
-    check_precision(&work)?;
-    check_edges_join_neighbours(&work)?;
+    // Both checks measure the scan by its median edge (None: all degenerate, which the later
+    // steps remove).
+    if let Some(median) = median_edge_length(&work) {
+        check_precision(&work, median)?;
+        check_edges_join_neighbours(&work, median)?;
+    }
     let (found, keep) = nonmanifold_edges::resolve(&work);
     removed(&mut work, "non-manifold edges", found, keep)?;
     let (found, keep, unresolved) = nonmanifold_vertices::resolve(&work, options, None);
