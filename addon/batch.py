@@ -123,6 +123,7 @@ def main(argv: list[str]) -> int:
     out.mkdir(parents=True, exist_ok=True)
     failures: list[str] = []
     partial: list[str] = []  # scans with markers off the scan, and which
+    warned: list[str] = []  # scans with a warning (another piece that may be a face)
     for number, path in enumerate(args.scans, start=1):
         path = path.resolve()
         print(f"[{number}/{len(args.scans)}] {path}", flush=True)
@@ -136,10 +137,15 @@ def main(argv: list[str]) -> int:
         print(f"  {summary.message()}, {time.perf_counter() - started:.1f} s", flush=True)
         if summary.off_scan:
             partial.append(f"{path.name}: {len(summary.off_scan)} off the scan ({', '.join(summary.off_scan)})")
+        for warning in summary.warnings:
+            print(f"  warning: {warning}", flush=True)
+            warned.append(f"{path.name}: {warning}")
     done = len(args.scans) - len(failures)
     print(f"fidmark: {done} of {len(args.scans)} scans done, written to {out}")
     for line in partial:
         print(f"  markers {line}")
+    for line in warned:
+        print(f"  warning: {line}")
     for line in failures:
         print(f"  failed: {line}", file=sys.stderr)
     return 1 if failures else 0

@@ -52,6 +52,7 @@ class Summary:
     weakest: tuple[str, float]     # the marker fidmark is least sure of, and its confidence
     seconds: dict[str, float] = field(default_factory=dict)  # read, estimate, build
     off_scan: list[str] = field(default_factory=list)  # markers the scan has no surface for
+    warnings: list[str] = field(default_factory=list)  # e.g. another piece that may be a face
 
     def message(self) -> str:
         name, value = self.weakest
@@ -104,15 +105,18 @@ def apply_estimate(view_layer, scan: bpy.types.Object, estimate: fidmark.Estimat
 
     confidence = float(estimate.confidence)
     off_scan = list(estimate.off_scan)
+    warnings = list(estimate.warnings)
     scan[results.RESULT_KEY] = {
         "template": options.template or "built-in",
         "marker_set": options.marker_set,
         "markers": len(markers),
         "confidence": confidence,
         "off_scan": off_scan,
+        "warnings": warnings,
         "vertex_groups": groups,
     }
-    return Summary(scan.name, len(markers), confidence, weakest_marker(markers), off_scan=off_scan)
+    return Summary(scan.name, len(markers), confidence, weakest_marker(markers),
+                   off_scan=off_scan, warnings=warnings)
 
 
 def weakest_marker(markers) -> tuple[str, float]:

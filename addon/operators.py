@@ -65,6 +65,8 @@ class FIDMARK_OT_estimate_markers(bpy.types.Operator):
         finally:
             wm.progress_end()
         self.report({"INFO"}, summary.message())
+        for warning in summary.warnings:
+            self.report({"WARNING"}, f"{scan.name}: {warning}")
         return {"FINISHED"}
 
 

@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import textwrap
+
 import bpy
 
 from . import results, templates
+
+# Characters of a warning per label line: what the sidebar shows at its default width.
+WARNING_LINE = 38
 
 
 class FIDMARK_PT_markers(bpy.types.Panel):
@@ -48,6 +53,10 @@ class FIDMARK_PT_markers(bpy.types.Panel):
             box.label(text=f"{len(off_scan)} off the scan:", icon="ERROR")
             for name in off_scan:
                 box.label(text=f"  {name}")
+        for warning in summary.get("warnings", []):
+            # A label does not wrap: the sentence goes over as many as the sidebar needs.
+            for number, line in enumerate(textwrap.wrap(warning, WARNING_LINE)):
+                box.label(text=line, icon="ERROR" if number == 0 else "BLANK1")
         box.operator("fidmark.clear_markers", icon="X")
 
 

@@ -215,6 +215,30 @@ def test_the_operator_on_a_face_as_a_triangle_soup(addon, scan_from_file, neutra
     assert_empties_at(addon, scan, fidmark.estimate(face).markers, 1.0)
 
 
+def test_the_operator_on_polygons_repeating_a_vertex(addon, neutral_obj):
+    """Quads written `a b b c` and zero-area triangles `a a b` in the artist's mesh (Blender
+    keeps them as handed over): the markers the face gets without them."""
+    face = fidmark.load(neutral_obj)
+    scan_object(bad_inputs.with_repeated_vertices(Arrays.of_mesh(face)), "repeats")
+    assert bpy.ops.fidmark.estimate_markers() == {"FINISHED"}
+    assert_empties_at(addon, bpy.context.object, fidmark.estimate(face).markers, 1.0)
+
+
+@pytest.mark.parametrize("kind", sorted(bad_inputs.OTHER_PIECE))
+def test_the_operator_warns_of_a_second_face(addon, neutral_obj, kind):
+    """The markers go on one face, and the result says (in the sidebar's summary, which the
+    operator's warning report repeats) how large the other piece is."""
+    face = fidmark.load(neutral_obj)
+    share, warning = bad_inputs.OTHER_PIECE[kind]
+    arrays, _ = bad_inputs.beside_a_copy(Arrays.of_mesh(face), share)
+    scan = scan_object(arrays, kind)
+    assert bpy.ops.fidmark.estimate_markers() == {"FINISHED"}
+    warnings = list(scan[addon.results.RESULT_KEY]["warnings"])
+    assert len(warnings) == 1 and re.search(warning, warnings[0]), warnings
+    empties = [e for e in addon.results.result_collection(scan).objects if e.type == "EMPTY"]
+    assert len(empties) == len(fidmark.estimate(face).markers)
+
+
 # --- the headless command -------------------------------------------------------------------
 
 
@@ -272,6 +296,20 @@ def test_the_headless_command_on_the_same_face_stored_otherwise(addon, neutral_o
     assert [m["name"] for m in report["markers"]] == expected.names
     bad_inputs.assert_same_markers_scaled(expected.positions,
                                           [m["position"] for m in report["markers"]], 1.0)
+
+
+def test_the_headless_command_warns_of_a_second_face(addon, neutral_obj, tmp_path, capsys):
+    face = fidmark.load(neutral_obj)
+    share, warning = bad_inputs.OTHER_PIECE["a-second-face"]
+    arrays, _ = bad_inputs.beside_a_copy(Arrays.of_mesh(face), share)
+    path = tmp_path / "two.ply"
+    fidmark.Mesh(**arrays.kwargs()).save(path)
+    assert addon.batch.command([str(path), "--out", str(tmp_path / "out")]) == 0
+    printed = capsys.readouterr().out
+    summary = printed.split("scans done")[-1]
+    assert re.search(r"warning: two\.ply: .*" + warning, summary), printed
+    report = json.loads((tmp_path / "out" / "two.json").read_text())
+    assert len(report["warnings"]) == 1
 
 
 def test_python_dash_m_exits_with_the_status(tmp_path):

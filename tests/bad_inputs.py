@@ -25,7 +25,8 @@ What each layer is handed, and what fidmark says (x: refused with the message; o
     index past the vertices       x      x    x   -        x         polygon 1 refers to vertex 7
     negative index                x      x    x   -        x         ... refers to vertex -1
     two-corner polygon            x      x    x   -        x         polygon 1 has 2 corners
-    polygon repeating a vertex    x      x    x   x        x         uses vertex 2 more than once
+    only degenerate polygons      x      x    x   x        x         every polygon ... repeats
+      (every polygon repeats a vertex)
     only zero-area faces          x      x    x   x        x         nothing is left after ...
     a grid as a triangle soup     x      x    x   x        x         does not look like a face
       (welded first, then a grid)
@@ -42,6 +43,11 @@ What each layer is handed, and what fidmark says (x: refused with the message; o
                                                                    unreferenced vertices)
     a face as a triangle soup     ok     ok   ok  ok       ok        (same markers)
       (STL-style: no two triangles share a vertex, as a split at UV seams is in places)
+    polygons repeating a vertex   ok     ok   ok  ok       ok        (same markers; `a b b c`
+      (a tenth of the triangles as `a b b c`, as many `a a b` added)  is the triangle a b c)
+    a second face beside it       ok     ok   ok  ok       ok        (same markers on one face;
+      (a whole copy kept, or a crown of 15% dropped: OTHER_PIECE)     a warning with the other
+                                                                   piece's size)
 
     arrays (Python only)          wrong dtypes and shapes of every argument, one by one
                                   (ARRAY_CASES); odd but valid layouts give the same mesh
@@ -323,8 +329,11 @@ SCAN_CASES = [
              file_refusal=Refusal("FileError", r"line 7: a face needs at least 3 corners, this "
                                                r"one has 2"),
              in_blender=False),
-    ScanCase("repeated-vertex", lambda: Arrays.of(SQUARE, [[0, 1, 2], [0, 2, 2]]), "mesh",
-             _mesh(r"polygon 1 uses vertex 2 more than once; a face needs 3 distinct vertices")),
+    # A polygon repeating a vertex is degenerate, not wrong (see SAME_FACE); a scan of
+    # nothing else has no surface.
+    ScanCase("only-degenerate-polygons", lambda: Arrays.of(SQUARE, [[0, 1, 1], [2, 3, 3, 2]]),
+             "mesh", _mesh(r"every polygon of the mesh \(2\) repeats a vertex, so it has no "
+                           r"surface")),
     ScanCase("zero-area", collinear_strip, "estimate",
              _estimate(r"cleanup failed: nothing is left after duplicate and degenerate "
                        r"triangles")),
@@ -380,9 +389,52 @@ def face_as_triangle_soup(arrays: Arrays) -> Arrays:
     return as_triangle_soup(mesh.positions, mesh.triangles)
 
 
+def with_repeated_vertices(arrays: Arrays, share: float = 0.1, seed: int = 4) -> Arrays:
+    """The scan with about `share` of its triangles written as quads that repeat a corner
+    (`a b b c`, as some exporters write them) and as many zero-area triangles (`a a b`)
+    added: the same surface, and the same markers."""
+    rng = np.random.default_rng(seed)
+    polygons = [arrays.corner_vert[start:start + total]
+                for start, total in zip(arrays.loop_start, arrays.loop_total)]
+    doubled = rng.random(len(polygons)) < share
+    polygons = [np.insert(p, 1, p[1]) if d and len(p) == 3 else p
+                for p, d in zip(polygons, doubled)]
+    polygons += [np.array([p[0], p[0], p[-1]]) for p, d in zip(polygons, doubled) if d]
+    totals = np.array([len(p) for p in polygons])
+    return Arrays(arrays.positions, np.concatenate([[0], np.cumsum(totals)[:-1]]), totals,
+                  np.concatenate(polygons))
+
+
+def beside_a_copy(arrays: Arrays, share: float = 1.0) -> tuple[Arrays, np.ndarray]:
+    """The scan and, 1.5 of its widths to its side, a separate copy of its top `share` of
+    polygons (by their centres' height: a piece in one, the crown); and the copy's offset.
+    A whole copy is kept by the cleanup (a second face), a crown of 15% dropped; either way
+    the markers are on one face, and a warning names the other piece with its size."""
+    positions = arrays.positions
+    offset = np.array([1.5 * np.ptp(positions[:, 0]), 0, 0], dtype=np.float32)
+    faces = arrays.faces()
+    heights = np.array([positions[f, 1].mean() for f in faces])
+    copied = [f for f, h in zip(faces, heights) if h >= np.quantile(heights, 1 - share)]
+    faces = faces + [f + len(positions) for f in copied]
+    totals = np.array([len(f) for f in faces])
+    return (Arrays(np.concatenate([positions, positions + offset]),
+                   np.concatenate([[0], np.cumsum(totals)[:-1]]), totals,
+                   np.concatenate(faces)), offset)
+
+
+# A scan holding another piece that may be a face: the markers on one face, a warning that
+# names the other piece's size (kept: "another separate piece"; dropped: "dropped a
+# separate piece").
+OTHER_PIECE = {"a-second-face": (1.0, r"another separate piece of \d+ triangles "
+                                      r"\((9\d|10\d)% of"),
+               "a-crown-beside-it": (0.15, r"the cleanup dropped a separate piece of \d+ "
+                                           r"triangles \(1\d% of")}
+
+
 # Scans that are not bad input though they look odd: the same face, and the same markers.
 SAME_FACE = {"wound-every-which-way": wound_every_which_way,
-             "triangle-soup": face_as_triangle_soup}
+             "triangle-soup": face_as_triangle_soup,
+             "repeated-vertices": with_repeated_vertices}
 
 
 # "The same markers" allows for fidmark's own noise: scaling by 1000 rounds every coordinate

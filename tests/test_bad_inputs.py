@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 import fidmark
-from bad_inputs import (ARRAY_CASES, BOM, FILE_CASES, GOOD, SAME_FACE, SAME_MESH_ARRAYS,
-                        SAME_MESH_FILES, SCAN_CASES, TEMPLATE_CASES, TOO_BIG, Arrays, Refusal, ScanCase,
-                        assert_same_markers_scaled, bumpy_grid, scaled)
+from bad_inputs import (ARRAY_CASES, BOM, FILE_CASES, GOOD, OTHER_PIECE, SAME_FACE,
+                        SAME_MESH_ARRAYS, SAME_MESH_FILES, SCAN_CASES, TEMPLATE_CASES, TOO_BIG, Arrays, Refusal, ScanCase,
+                        assert_same_markers_scaled, beside_a_copy, bumpy_grid, scaled)
 
 REPO = Path(__file__).resolve().parents[1]
 PROGRESS = re.compile(r"fidmark: [a-z]+\.\.\.$")
@@ -158,6 +158,32 @@ def test_the_same_face_stored_otherwise_gets_the_same_markers(ict_too_big, ict_s
     found = fidmark.estimate(ict_same_face)
     assert found.markers.names == face.markers.names
     assert_same_markers_scaled(face.markers.positions, found.markers.positions, 1.0)
+
+
+@pytest.fixture(scope="module", params=sorted(OTHER_PIECE))
+def ict_beside_a_copy(request, ict_neutral_path) -> tuple[fidmark.Mesh, np.ndarray, str]:
+    """The ICT head beside a copy of itself or of its crown; the copy's offset, and the warning
+    that must name it (OTHER_PIECE)."""
+    share, warning = OTHER_PIECE[request.param]
+    arrays, offset = beside_a_copy(Arrays.of_mesh(fidmark.load(ict_neutral_path)), share)
+    return fidmark.Mesh(**arrays.kwargs()), offset, warning
+
+
+def assert_on_one_of_the_faces(face: np.ndarray, found: np.ndarray, offset: np.ndarray) -> None:
+    """The markers are the face's, or all of them the copy's (the face's moved by `offset`)."""
+    on_copy = np.median(np.asarray(found)[:, 0]) > np.median(face[:, 0]) + offset[0] / 2
+    assert_same_markers_scaled(face + (offset if on_copy else 0), found, 1.0)
+
+
+def test_a_second_face_beside_the_face_is_warned_of(ict_too_big, ict_beside_a_copy):
+    """Another piece that may be a face is neither dropped nor passed over without a word."""
+    face = ict_too_big[0]
+    scan, offset, warning = ict_beside_a_copy
+    found = fidmark.estimate(scan)
+    assert_on_one_of_the_faces(face.markers.positions, found.markers.positions, offset)
+    assert len(found.warnings) == 1 and re.search(warning, found.warnings[0]), found.warnings
+    assert json.loads(found.to_json())["warnings"] == found.warnings
+    assert face.warnings == []
 
 
 # --- the command line -----------------------------------------------------------------------
@@ -300,6 +326,22 @@ def test_cli_on_the_same_face_stored_otherwise(cli, ict_too_big, ict_same_face, 
     report = json.loads((tmp_path / "w.json").read_text())
     assert_same_markers_scaled(ict_too_big[0].markers.positions,
                                [m["position"] for m in report["markers"]], 1.0)
+
+
+def test_cli_warns_of_a_second_face(cli, ict_too_big, ict_beside_a_copy, tmp_path):
+    scan, offset, warning = ict_beside_a_copy
+    path = tmp_path / "two.ply"
+    scan.save(path)
+    run = subprocess.run([str(cli), "estimate", str(path), "--json", str(tmp_path / "two.json")],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    warned = [line for line in run.stderr.splitlines() if line.startswith("fidmark: warning: ")]
+    assert len(warned) == 1 and str(path) in warned[0] and re.search(warning, warned[0]), \
+        run.stderr
+    report = json.loads((tmp_path / "two.json").read_text())
+    assert len(report["warnings"]) == 1
+    assert_on_one_of_the_faces(ict_too_big[0].markers.positions,
+                               [m["position"] for m in report["markers"]], offset)
 
 
 def test_cli_on_a_face_1000x_too_big(cli, ict_too_big, tmp_path):

@@ -53,6 +53,9 @@ pub fn run(request: &Request) -> Result<(), String> {
         "{}",
         human_report(&request.scan.display().to_string(), &found)
     );
+    for warning in &found.warnings {
+        eprintln!("fidmark: warning: {}: {warning}", request.scan.display());
+    }
     Ok(())
 }
 

@@ -68,9 +68,10 @@ pub enum MeshError {
     },
 
     #[error(
-        "polygon {polygon} uses vertex {vertex} more than once; a face needs 3 distinct vertices"
+        "every polygon of the mesh ({polygons}) repeats a vertex, so it has no surface; a face \
+         needs 3 distinct vertices"
     )]
-    RepeatedVertex { polygon: usize, vertex: u32 },
+    NoSurface { polygons: usize },
 
     #[error("UV of corner {corner} is not finite ({u}, {v})")]
     NonFiniteUv { corner: usize, u: f32, v: f32 },

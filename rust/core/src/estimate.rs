@@ -19,6 +19,7 @@ use crate::cleanup::{self, Cleaned, CleanupError, CleanupOptions, CleanupReport,
 use crate::curvature::{self, Curvature};
 use crate::fiducials::{self, AlignedScan, Found};
 use crate::mesh::Mesh;
+use crate::pieces;
 use crate::surface::{Surface, SurfacePoint};
 use crate::template::Template;
 use crate::topology::Topology;
@@ -128,6 +129,8 @@ pub struct Report {
     pub transform: AlignmentReport,
     pub checks: Checks,
     pub cleanup: Option<CleanupReport>,
+    /// See [`Estimate::warnings`].
+    pub warnings: Vec<String>,
     pub timings_ms: Timings,
 }
 
@@ -144,6 +147,9 @@ pub struct Estimate {
     pub cleaned: Cleaned,
     /// None when the cleanup was switched off.
     pub cleanup: Option<CleanupReport>,
+    /// What the user should know though the markers were placed: another piece of the scan
+    /// that could be a second face ([`crate::pieces`]).
+    pub warnings: Vec<String>,
     pub timings_ms: Timings,
 }
 
@@ -177,6 +183,7 @@ impl Estimate {
             transform: self.alignment.report(),
             checks: self.checks.clone(),
             cleanup: self.cleanup.clone(),
+            warnings: self.warnings.clone(),
             timings_ms: self.timings_ms.clone(),
         }
     }
@@ -316,6 +323,7 @@ fn estimate_in_working_units(
         }
     })?;
     let placed = transfer::place_markers(&aligned, template, set, &found, &map);
+    let warnings = pieces::warnings(&topology, &placed, report.as_ref());
     let scan_side = ScanSide::new(&cleaned, scan);
     let trust = alignment.confidence.min(checks.confidence) as f32;
     let markers = placed.iter().map(|p| scan_side.point(p, trust)).collect();
@@ -334,6 +342,7 @@ fn estimate_in_working_units(
         checks,
         cleaned,
         cleanup: report,
+        warnings,
         timings_ms: timings,
     })
 }

@@ -14,6 +14,7 @@ pub mod fiducials;
 pub mod info;
 pub mod io;
 pub mod mesh;
+pub mod pieces;
 pub mod surface;
 pub mod template;
 pub mod topology;

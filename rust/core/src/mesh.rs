@@ -160,6 +160,12 @@ impl Mesh {
             check_uvs(uvs, polygons.corner_vert.len())?;
         }
         let (triangle_corners, triangle_polygon) = triangulate(&positions, &polygons);
+        // Every stage needs a surface; polygons that are all degenerate have none.
+        if triangle_corners.is_empty() {
+            return Err(MeshError::NoSurface {
+                polygons: polygons.len(),
+            });
+        }
         let triangles = triangle_corners
             .iter()
             .map(|c| c.map(|corner| polygons.corner_vert[corner as usize]))
@@ -337,35 +343,8 @@ fn check_polygons(polygons: &Polygons, vertex_count: usize) -> Result<(), MeshEr
                 vertex_count,
             });
         }
-        if let Some(vertex) = first_repeat(vertices) {
-            return Err(MeshError::RepeatedVertex { polygon, vertex });
-        }
     }
     Ok(())
-}
-
-/// The first vertex that occurs twice in a polygon. Polygons are short, so a quadratic scan
-/// beats sorting; a long one (a hostile file can hold a 100k-gon) is sorted instead.
-fn first_repeat(vertices: &[u32]) -> Option<u32> {
-    if vertices.len() > 64 {
-        let mut sorted = vertices.to_vec();
-        sorted.sort_unstable();
-        let mut repeated: Vec<u32> = sorted
-            .windows(2)
-            .filter(|w| w[0] == w[1])
-            .map(|w| w[0])
-            .collect();
-        repeated.dedup();
-        return vertices
-            .iter()
-            .copied()
-            .find(|v| repeated.binary_search(v).is_ok());
-    }
-    vertices
-        .iter()
-        .enumerate()
-        .find(|&(i, v)| vertices[i + 1..].contains(v))
-        .map(|(_, &v)| v)
 }
 
 fn check_uvs(uvs: &[Vec2], corner_count: usize) -> Result<(), MeshError> {
@@ -394,25 +373,48 @@ fn triangulate(positions: &[Vec3], polygons: &Polygons) -> (Vec<[u32; 3]>, Vec<u
     for p in 0..polygons.len() {
         let first = polygons.loop_start[p];
         // Scans are mostly triangles already: no allocation for them.
-        if polygons.loop_total[p] == 3 {
+        if let &[a, b, c] = polygons.vertices(p)
+            && distinct([a, b, c])
+        {
             corners.push([first, first + 1, first + 2]);
             owner.push(p as u32);
             continue;
         }
-        let points: Vec<Vec3> = polygons
-            .vertices(p)
+        let vertices = polygons.vertices(p);
+        let kept = corners_without_repeats(vertices);
+        let points: Vec<Vec3> = kept
             .iter()
-            .map(|&v| positions[v as usize])
+            .map(|&k| positions[vertices[k as usize] as usize])
             .collect();
         for local in triangulate_polygon(&points) {
-            corners.push(local.map(|i| first + i));
-            owner.push(p as u32);
+            let triangle = local.map(|i| kept[i as usize]);
+            if distinct(triangle.map(|k| vertices[k as usize])) {
+                corners.push(triangle.map(|k| first + k));
+                owner.push(p as u32);
+            }
         }
     }
     if polygons.loop_total.contains(&4) {
         split_twin_quads_the_other_way(polygons, &mut corners, &owner);
     }
     (corners, owner)
+}
+
+/// The corners (local indices) of a polygon that remain when a corner repeating the vertex
+/// before it (cyclically) is dropped: some exporters write a triangle as the quad `a b b c`.
+/// A polygon that touches itself elsewhere (`a b c a d e`) keeps both visits; its triangles
+/// that would use a vertex twice are dropped after the cut. A polygon with fewer than 3
+/// distinct vertices yields no triangle: it is degenerate, and the cleanup would drop it.
+fn corners_without_repeats(vertices: &[u32]) -> Vec<u32> {
+    let n = vertices.len();
+    (0..n)
+        .filter(|&k| vertices[k] != vertices[(k + n - 1) % n])
+        .map(|k| k as u32)
+        .collect()
+}
+
+fn distinct([a, b, c]: [u32; 3]) -> bool {
+    a != b && b != c && a != c
 }
 
 /// Two quads folded around a valence-2 vertex share three vertices; cut both along the
@@ -458,6 +460,7 @@ fn split_twin_quads_the_other_way(polygons: &Polygons, corners: &mut [[u32; 3]],
 /// Triangles of one polygon as local corner indices.
 fn triangulate_polygon(points: &[Vec3]) -> Vec<[u32; 3]> {
     match points.len() {
+        0..=2 => Vec::new(),
         3 => vec![[0, 1, 2]],
         4 => split_quad(points),
         _ => ear_clip(points),
@@ -686,14 +689,6 @@ mod tests {
             err.to_string(),
             "polygon 0 refers to vertex 9 but the mesh has 4 vertices"
         );
-        let err = Mesh::from_triangles(square(), &[[0, 1, 2], [1, 1, 2]]).unwrap_err();
-        assert!(matches!(
-            err,
-            MeshError::RepeatedVertex {
-                polygon: 1,
-                vertex: 1
-            }
-        ));
         let err = Mesh::from_triangles(vec![Vec3::ZERO], &[]).unwrap_err();
         assert_eq!(err, MeshError::NoFaces);
         let err = Mesh::from_triangles(vec![], &[]).unwrap_err();
@@ -816,22 +811,26 @@ mod tests {
     }
 
     #[test]
-    fn repeated_vertex_of_a_long_polygon_is_the_first_one() {
+    fn a_polygon_repeating_a_vertex_keeps_its_distinct_corners() {
+        // A triangle written as the quad `0 1 1 2`, a triangle with a vertex twice, and a
+        // polygon of one vertex: the first is the triangle it means, the others yield none;
+        // a mesh of nothing but those has no surface.
+        let polygons = Polygons::from_lists([vec![0, 1, 1, 2], vec![0, 2, 2], vec![3, 3, 3]]);
+        let mesh = Mesh::from_polygons(square(), polygons, None).unwrap();
+        assert_eq!(mesh.triangles(), &[[0, 1, 2]]);
+        assert_eq!(mesh.triangle_polygon(), &[0]);
+        assert_eq!(mesh.polygons().len(), 3, "the input's polygons are kept as they were");
+        let degenerate = Polygons::from_lists([vec![0, 2, 2], vec![3, 3, 3]]);
+        let err = Mesh::from_polygons(square(), degenerate, None).unwrap_err();
+        assert_eq!(err, MeshError::NoSurface { polygons: 2 });
+        // A long polygon pinched at one vertex (it visits vertex 5 twice): every triangle
+        // it is cut into has three distinct vertices.
         let mut corners: Vec<u32> = (0..1000).collect();
-        corners[900] = 700;
         corners[950] = 5;
-        let err = Mesh::from_polygons(scattered(1000), Polygons::from_lists([corners]), None)
-            .unwrap_err();
-        assert!(
-            matches!(
-                err,
-                MeshError::RepeatedVertex {
-                    polygon: 0,
-                    vertex: 5
-                }
-            ),
-            "{err}"
-        );
+        let mesh =
+            Mesh::from_polygons(scattered(1000), Polygons::from_lists([corners]), None).unwrap();
+        assert!(!mesh.triangles().is_empty());
+        assert!(mesh.triangles().iter().all(|&t| distinct(t)));
     }
 
     #[test]

@@ -173,6 +173,13 @@ impl PyEstimate {
         self.inner.off_scan()
     }
 
+    /// What to know though the markers were placed: another piece of the scan that could be
+    /// a second face, with its size. Empty when there is nothing to say.
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.inner.warnings.clone()
+    }
+
     #[getter]
     fn cleanup<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         Ok(pythonize::pythonize(py, &self.inner.cleanup)?)

@@ -17,8 +17,15 @@ pub const LARGE: f64 = 0.25;
 /// then says the scan is in pieces.
 pub const MIN_OTHER_PIECE: u32 = 100;
 
-/// Returns the number of components dropped and which triangles to keep.
-pub fn large(work: &Work) -> (usize, Vec<bool>) {
+/// The pieces a component step drops.
+pub struct Dropped {
+    pub count: usize,
+    /// Triangles of the largest of them (0 when none is).
+    pub largest: usize,
+}
+
+/// Returns the pieces dropped and which triangles to keep.
+pub fn large(work: &Work) -> (Dropped, Vec<bool>) {
     let components = work.topology().components();
     let kept = kept_pieces(&components.sizes);
     let keep = components
@@ -26,7 +33,11 @@ pub fn large(work: &Work) -> (usize, Vec<bool>) {
         .iter()
         .map(|&label| (label as usize) < kept)
         .collect();
-    (components.count() - kept, keep)
+    let dropped = Dropped {
+        count: components.count() - kept,
+        largest: components.sizes.get(kept).map_or(0, |&size| size as usize),
+    };
+    (dropped, keep)
 }
 
 /// How many of the pieces (sizes largest first) are large enough to keep.

@@ -369,6 +369,8 @@ pub struct CleanupReport {
     pub faces_removed_percent: f64,
     pub holes: HoleReport,
     pub output_components: usize,
+    /// Triangles of the largest separate piece the cleanup dropped (0 when none was).
+    pub largest_piece_removed: usize,
     pub output_boundary_loops: usize,
     pub output_non_manifold_edges: usize,
     pub output_non_manifold_vertices: usize,
@@ -462,6 +464,7 @@ fn clean_in_working_units(mesh: &Mesh, options: &CleanupOptions) -> Result<Clean
         }
     };
 
+    let mut largest_piece_removed = 0;
     let unreferenced_at_input = unreferenced::count(&work);
     let all = vec![true; work.triangles.len()];
     removed(
@@ -492,8 +495,9 @@ fn clean_in_working_units(mesh: &Mesh, options: &CleanupOptions) -> Result<Clean
     if inward {
         work.turn_round();
     }
-    let (found, keep) = components::large(&work);
-    removed(&mut work, "small components", found, keep)?;
+    let (dropped, keep) = components::large(&work);
+    largest_piece_removed = largest_piece_removed.max(dropped.largest);
+    removed(&mut work, "small components", dropped.count, keep)?;
     // Both checks measure the scan by its median edge (None: all degenerate, which the later
     // steps remove).
     if let Some(median) = median_edge_length(&work) {
@@ -507,9 +511,10 @@ fn clean_in_working_units(mesh: &Mesh, options: &CleanupOptions) -> Result<Clean
     // From here on a bowtie can only be pinched at a vertex of a removed triangle (or be
     // one the rounds above left): those are the only ones the second pass looks at.
     let mut pinched = unresolved;
-    let (found, keep) = components::large(&work);
+    let (dropped, keep) = components::large(&work);
+    largest_piece_removed = largest_piece_removed.max(dropped.largest);
     pinched.extend(vertices_removed(&work, &keep));
-    removed(&mut work, "components split off", found, keep)?;
+    removed(&mut work, "components split off", dropped.count, keep)?;
     let (found, keep) = strips::cut(&work, options);
     pinched.extend(vertices_removed(&work, &keep));
     removed(&mut work, "narrow boundary strips", found, keep)?;
@@ -526,14 +531,16 @@ fn clean_in_working_units(mesh: &Mesh, options: &CleanupOptions) -> Result<Clean
         found,
         keep,
     )?;
-    let (found, keep) = components::large(&work);
+    let (dropped, keep) = components::large(&work);
+    largest_piece_removed = largest_piece_removed.max(dropped.largest);
     removed(
         &mut work,
         "components split off by border removals",
-        found,
+        dropped.count,
         keep,
     )?;
 
+    report.largest_piece_removed = largest_piece_removed;
     if options.fill_holes {
         report.holes = holes::fill_all(&mut work, options);
     }

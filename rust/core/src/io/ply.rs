@@ -98,11 +98,61 @@ struct FaceRow {
     texcoord: Vec<f32>,
 }
 
+/// A binary PLY whose face rows run out of bytes is often not cut short: one row's corner
+/// count is damaged, its list swallows the rows after it, and the parser only fails at the
+/// file's end, far from the fault. The rows are watched as they are read, so the error can
+/// name the first row whose count stands out.
+#[derive(Clone, Copy, Default)]
+struct FaceRowsRead {
+    rows: usize,
+    /// The most corners a row listed so far.
+    most: usize,
+    /// The first row listing many more corners than every row before it: (row, corners,
+    /// most before).
+    outlier: Option<(usize, usize, usize)>,
+}
+
+/// A row stands out when it lists more than this many times the corners of every row before
+/// it (and more than [`OUTLIER_CORNERS`]): scans are triangles and quads.
+const OUTLIER_RATIO: usize = 4;
+const OUTLIER_CORNERS: usize = 16;
+
+thread_local! {
+    static FACE_ROWS: std::cell::Cell<FaceRowsRead> = std::cell::Cell::default();
+}
+
+impl FaceRowsRead {
+    fn row_started() {
+        FACE_ROWS.with(|read| {
+            let mut now = read.get();
+            now.rows += 1;
+            read.set(now);
+        });
+    }
+
+    fn corners(corners: usize) {
+        FACE_ROWS.with(|read| {
+            let mut now = read.get();
+            if now.outlier.is_none() && is_outlier(corners, now.most) {
+                now.outlier = Some((now.rows - 1, corners, now.most));
+            }
+            now.most = now.most.max(corners);
+            read.set(now);
+        });
+    }
+
+    /// Starts watching a new face element; returns what was watched before.
+    fn take() -> Self {
+        FACE_ROWS.with(|read| read.take())
+    }
+}
+
 impl FaceRow {
     fn set_indices<T: Into<i64>>(&mut self, name: &str, values: Vec<T>) -> PropertyAccessResult {
         if !matches!(name, "vertex_indices" | "vertex_index") {
             return PropertyAccessResult::Ignored;
         }
+        FaceRowsRead::corners(values.len());
         self.vertices = values.into_iter().map(Into::into).collect();
         PropertyAccessResult::Set
     }
@@ -118,6 +168,7 @@ impl FaceRow {
 
 impl PropertyAccess for FaceRow {
     fn new() -> Self {
+        FaceRowsRead::row_started();
         Self::default()
     }
     fn set_list_char(&mut self, name: &str, values: Vec<i8>) -> PropertyAccessResult {
@@ -190,15 +241,21 @@ pub(crate) fn parse(source: impl BufRead) -> Result<RawMesh, String> {
         let result = match name.as_str() {
             "vertex" => Parser::<VertexRow>::new()
                 .read_payload_for_element(&mut reader, element, &header)
-                .map(|rows| vertices = rows),
-            "face" => Parser::<FaceRow>::new()
-                .read_payload_for_element(&mut reader, element, &header)
-                .map(|rows| faces = rows),
+                .map(|rows| vertices = rows)
+                .map_err(|e| describe(&e.to_string())),
+            "face" => {
+                FaceRowsRead::take();
+                Parser::<FaceRow>::new()
+                    .read_payload_for_element(&mut reader, element, &header)
+                    .map(|rows| faces = rows)
+                    .map_err(|e| faces_failed(&e.to_string(), element.count))
+            }
             _ => Parser::<Skipped>::new()
                 .read_payload_for_element(&mut reader, element, &header)
-                .map(drop),
+                .map(drop)
+                .map_err(|e| describe(&e.to_string())),
         };
-        result.map_err(|e| format!("element '{name}': {}", describe(&e.to_string())))?;
+        result.map_err(|reason| format!("element '{name}': {reason}"))?;
     }
     if !header.elements.contains_key("vertex") {
         return Err("the header declares no 'vertex' element".into());
@@ -229,9 +286,52 @@ fn check_elements(header: &Header) -> Result<(), String> {
     Ok(())
 }
 
+/// The face rows' error, pointing at the row whose corner count stands out when one does.
+fn faces_failed(message: &str, declared: usize) -> String {
+    let mut read = FaceRowsRead::take();
+    let ended = is_short_read(message);
+    // The damaged row is often the last one: its list runs past the file's end, and the
+    // parser says how far into the list it got.
+    if let Some(reached) = list_reached(message)
+        && read.outlier.is_none()
+        && is_outlier(reached, read.most)
+    {
+        read.outlier = Some((read.rows - 1, reached, read.most));
+    }
+    match read.outlier {
+        Some((row, corners, most)) if ended => format!(
+            "the file ends inside face {} of {declared}, but the fault is likely at face \
+             {row}: it lists {corners} corners or more where the faces before it list at most \
+             {most}, so its count is damaged and its list swallowed the faces after it",
+            read.rows - 1
+        ),
+        _ if ended => format!(
+            "the file ends early (truncated?), inside face {} of {declared}: {message}",
+            read.rows.saturating_sub(1)
+        ),
+        _ => message.to_string(),
+    }
+}
+
+/// How many items of a list the parser read before the file ended, from its message
+/// ("Couldn't find a list element at index N").
+fn list_reached(message: &str) -> Option<usize> {
+    let (_, after) = message.split_once("list element at index ")?;
+    let digits: String = after.chars().take_while(char::is_ascii_digit).collect();
+    digits.parse().ok()
+}
+
+fn is_outlier(corners: usize, most_before: usize) -> bool {
+    most_before > 0 && corners > OUTLIER_CORNERS && corners > OUTLIER_RATIO * most_before
+}
+
+fn is_short_read(message: &str) -> bool {
+    message.contains("fill whole buffer") || message.contains("Unexpected end")
+}
+
 /// Short reads surface as "failed to fill whole buffer"; say what that means for a PLY.
 fn describe(message: &str) -> String {
-    if message.contains("fill whole buffer") || message.contains("Unexpected end") {
+    if is_short_read(message) {
         format!("the file ends early (truncated?): {message}")
     } else {
         message.to_string()
