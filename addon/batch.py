@@ -6,7 +6,7 @@
 Each scan (OBJ or PLY, any units and orientation) is read by fidmark into a fresh empty scene
 as a mesh object named after the file; its markers are estimated and placed as the sidebar
 button does; then DIR/<name>.blend and DIR/<name>.json (fidmark's estimate, in the scan's own
-coordinates, plus the scan's path) are written. Progress goes to stdout, failures to stderr,
+coordinates, plus the scan's path and the .blend's SHA-256 digest) are written. Progress goes to stdout, failures to stderr,
 and a summary ends the run. Exit status: 0 when every scan worked, 1 when any failed, 2 for
 bad arguments (a template that cannot be read or lacks the marker set among them). A failing
 scan does not stop the others.
@@ -15,6 +15,8 @@ scan does not stop the others.
 from __future__ import annotations
 
 import argparse
+import glob
+import hashlib
 import json
 import os
 import sys
@@ -50,6 +52,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--falloff", type=float, default=0.0,
                         help="vertex-group falloff radius, metres on the face (default: 0)")
     args = parser.parse_args(argv)
+    if args.out.exists() and not args.out.is_dir():
+        parser.error(f"--out {args.out}: it exists and is not a folder")
     stems = [scan.stem for scan in args.scans]
     repeated = sorted({stem for stem in stems if stems.count(stem) > 1})
     if repeated:
@@ -97,23 +101,79 @@ def process(path: Path, out: Path, options: estimation.Options) -> estimation.Su
     scan = scan_into_empty_scene(path, mesh)
     estimate = estimation.estimate_mesh(mesh, options, progress=print_stage)
     summary = estimation.apply_estimate(bpy.context.view_layer, scan, estimate, options)
-    report = {"scan": str(path), **json.loads(estimate.to_json())}
+    blend, report_path = (writable_target(out / f"{path.stem}{suffix}")
+                          for suffix in (".blend", ".json"))
     # Blender saves through a temporary file too, so a batch stopped at any point leaves each
-    # scan's outputs whole or absent, never cut short.
-    bpy.ops.wm.save_as_mainfile(filepath=str(out / f"{path.stem}.blend"), check_existing=False)
-    write_text_atomically(out / f"{path.stem}.json", json.dumps(report, indent=2) + "\n")
+    # scan's outputs whole or absent, never cut short. The JSON, written last, names the
+    # .blend's digest: a run stopped between the two leaves a new .blend beside the old JSON,
+    # and the digest then says they are not of one run.
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend), check_existing=False)
+    report = {"scan": str(path), "blend": {"file": blend.name, "sha256": sha256_of(blend)},
+              **json.loads(estimate.to_json())}
+    write_text_atomically(report_path, json.dumps(report, indent=2) + "\n")
     return summary
 
 
+def writable_target(path: Path) -> Path:
+    """Where a write to `path` lands: the file a symbolic link there points to (the link is
+    kept), or `path`; refused (OSError) when what is there is not a regular file."""
+    target = Path(os.path.realpath(path))
+    if target.exists() and not target.is_file():
+        raise OSError(f"cannot write {path}: it exists and is not a regular file (a folder, a "
+                      f"device or a pipe); give the path of a file")
+    return target
+
+
+def sha256_of(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as file:
+        for block in iter(lambda: file.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
 def write_text_atomically(path: Path, text: str) -> None:
-    """Writes `text` to a temporary file beside `path` and renames it over `path`: an
-    interrupted write leaves the previous file (or none), not half of the new one."""
-    partial = path.with_name(f".{path.name}.partial")
+    """Writes `text` to a hidden file beside `path` and renames it over `path`: an
+    interrupted write leaves the previous file (or none), not half of the new one. The
+    hidden file is named with the process id, and those of processes that no longer run (a
+    killed batch) are removed first."""
+    remove_stale_partials(path)
+    partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
     try:
-        partial.write_text(text)
+        with partial.open("w") as file:
+            file.write(text)
+            file.flush()
+            os.fsync(file.fileno())
         os.replace(partial, path)
     finally:
         partial.unlink(missing_ok=True)
+
+
+def remove_stale_partials(path: Path) -> None:
+    for partial in path.parent.glob(f".{glob.escape(path.name)}.*.partial"):
+        pid = partial.name[len(path.name) + 2:-len(".partial")]
+        if pid.isdigit() and int(pid) != os.getpid() and not may_be_writing(int(pid), partial):
+            partial.unlink(missing_ok=True)
+
+
+STALE_AFTER_SECONDS = 24 * 60 * 60
+
+
+def may_be_writing(pid: int, partial: Path) -> bool:
+    """Whether process `pid` may still be writing `partial`: on POSIX, whether it runs;
+    elsewhere (where os.kill would end the process), whether the file changed in a day."""
+    if os.name != "posix":
+        try:
+            return time.time() - partial.stat().st_mtime < STALE_AFTER_SECONDS
+        except OSError:
+            return True
+    try:
+        os.kill(pid, 0)  # signal 0 only asks whether the process exists
+    except ProcessLookupError:
+        return False
+    except (OverflowError, OSError):
+        return pid <= 2**22  # another user's process; a pid past Linux's limit runs nowhere
+    return True
 
 
 def main(argv: list[str]) -> int:

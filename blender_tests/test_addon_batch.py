@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import subprocess
@@ -14,7 +15,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 JSON_KEYS = {
-    "scan", "confidence", "markers", "off_scan", "fiducials", "transform", "checks", "cleanup", "timings_ms",
+    "scan", "blend", "confidence", "markers", "off_scan", "fiducials", "transform", "checks",
+    "cleanup", "warnings", "timings_ms",
 }
 
 
@@ -29,6 +31,9 @@ def check_outputs(out: Path, scan: Path, markers: int = 58) -> None:
     report = json.loads((out / f"{scan.stem}.json").read_text())
     assert JSON_KEYS <= report.keys()
     assert report["scan"] == str(scan)
+    blend = out / f"{scan.stem}.blend"
+    assert report["blend"] == {"file": blend.name,
+                               "sha256": hashlib.sha256(blend.read_bytes()).hexdigest()}
     assert len(report["markers"]) == markers
 
     bpy.ops.wm.open_mainfile(filepath=str(out / f"{scan.stem}.blend"))
@@ -130,3 +135,29 @@ def test_atomic_write_keeps_the_previous_file_when_it_fails(addon, tmp_path, mon
         addon.batch.write_text_atomically(target, "new\n")
     assert target.read_text() == "previous\n"
     assert [p.name for p in tmp_path.iterdir()] == ["scan.json"]
+
+
+def test_outputs_land_through_links_never_on_what_is_not_a_file(addon, james_obj, tmp_path,
+                                                                capsys):
+    """A link at an output is followed (its target written, the link kept); a folder where
+    the JSON goes fails that scan with the reason; --out naming a file is a bad argument; a
+    partial file a killed batch left is removed."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (tmp_path / "kept.json").write_text("old\n")
+    (out / "james.json").symlink_to(tmp_path / "kept.json")
+    # Partial files are written beside the link's target; no process has this pid.
+    stale = tmp_path / ".kept.json.4000000000.partial"
+    stale.write_text("left by a killed batch")
+    assert addon.batch.command([str(james_obj), "--out", str(out)]) == 0
+    assert (out / "james.json").is_symlink()
+    assert json.loads((tmp_path / "kept.json").read_text())["scan"] == str(james_obj)
+    assert not stale.exists()
+
+    (out / "james.json").unlink()
+    (out / "james.json").mkdir()
+    assert addon.batch.command([str(james_obj), "--out", str(out)]) == 1
+    assert "james.json: it exists and is not a regular file" in capsys.readouterr().err
+
+    assert addon.batch.command([str(james_obj), "--out", str(tmp_path / "kept.json")]) == 2
+    assert "it exists and is not a folder" in capsys.readouterr().err

@@ -59,6 +59,11 @@ What each layer is handed, and what fidmark says (x: refused with the message; o
                                   claiming 4e9 vertices, an index past 2^32, an index before
                                   the first vertex, .stl, missing (FILE_CASES): fidmark.load,
                                   CLI, headless
+    outputs                       over the scan, two at one path, a missing folder, a folder,
+                                  device or pipe at the path, `-` twice: refused before the work
+                                  (CLI, tests/test_bad_inputs.py); a symbolic link followed,
+                                  a killed run's partial file removed (CLI, Mesh.save,
+                                  Template.save, headless: blender_tests/test_addon_batch.py)
     templates                     junk, empty, {}, 100,000-deep nesting (arrays, objects),
                                   version 99, huge counts, a face past the mesh, wrong units,
                                   1 GB, missing (TEMPLATE_CASES): fidmark.Template, CLI
@@ -406,12 +411,12 @@ def with_repeated_vertices(arrays: Arrays, share: float = 0.1, seed: int = 4) ->
 
 
 def beside_a_copy(arrays: Arrays, share: float = 1.0) -> tuple[Arrays, np.ndarray]:
-    """The scan and, 1.5 of its widths to its side, a separate copy of its top `share` of
+    """The scan and, a width and a half apart from it, a separate copy of its top `share` of
     polygons (by their centres' height: a piece in one, the crown); and the copy's offset.
     A whole copy is kept by the cleanup (a second face), a crown of 15% dropped; either way
     the markers are on one face, and a warning names the other piece with its size."""
     positions = arrays.positions
-    offset = np.array([1.5 * np.ptp(positions[:, 0]), 0, 0], dtype=np.float32)
+    offset = np.array([2.5 * np.ptp(positions[:, 0]), 0, 0], dtype=np.float32)
     faces = arrays.faces()
     heights = np.array([positions[f, 1].mean() for f in faces])
     copied = [f for f, h in zip(faces, heights) if h >= np.quantile(heights, 1 - share)]

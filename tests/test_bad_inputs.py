@@ -295,6 +295,8 @@ def test_cli_refuses_outputs_it_must_not_write(cli, small_surface, tmp_path):
         (["estimate", scan, "--json", tmp_path / "folder.json"], r"is not a regular file"),
         (["clean", scan, tmp_path / "missing" / "clean.obj"], r"the folder .*missing does not"),
         (["clean", scan, scan], r"output .*scan\.obj: that is the scan being read"),
+        (["estimate", scan, "--json", "-", "--csv", "-"],
+         r"--csv - and --json - both name standard output"),
     ]
     for command, message in cases:
         started = time.perf_counter()
@@ -313,6 +315,41 @@ def test_cli_writes_through_a_symbolic_link(cli, small_surface, tmp_path):
     assert run.returncode == 0, run.stderr
     assert link.is_symlink() and target.is_file()
     assert fidmark.load(link) == fidmark.load(target)
+
+
+def test_cli_writes_json_to_standard_output_and_names_its_csv(cli, ict_neutral_path, tmp_path):
+    """`--json -` is standard output (the reading for people goes to stderr then); the JSON
+    names the CSV written with it by its SHA-256, and a partial CSV left by a killed run is
+    removed."""
+    import hashlib
+
+    csv = tmp_path / "m.csv"
+    stale = tmp_path / ".m.csv.4000000000.partial"  # no process has such a pid
+    stale.write_text("left by a run that was killed")
+    run = subprocess.run([str(cli), "estimate", str(ict_neutral_path), "--json", "-",
+                          "--csv", str(csv)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    report = json.loads(run.stdout)
+    assert report["csv"] == {"file": "m.csv",
+                             "sha256": hashlib.sha256(csv.read_bytes()).hexdigest()}
+    assert "58 'mocap' markers" in run.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.csv"]
+
+
+def test_saving_onto_what_is_not_a_file_is_refused_and_links_are_followed(tmp_path):
+    """Python's writers (Mesh.save, Template.save) check their target as the CLI does."""
+    mesh = fidmark.Mesh(**GOOD)
+    (tmp_path / "folder.ply").mkdir()
+    with pytest.raises(fidmark.FileError, match=r"folder\.ply: it exists and is not a regular"):
+        mesh.save(tmp_path / "folder.ply")
+    link = tmp_path / "link.ply"
+    link.symlink_to("real.ply")
+    mesh.save(link)
+    assert link.is_symlink() and fidmark.load(tmp_path / "real.ply") == mesh
+    template_link = tmp_path / "template.json"
+    template_link.symlink_to("real-template.json")
+    fidmark.Template.builtin().save(template_link)
+    assert template_link.is_symlink() and (tmp_path / "real-template.json").is_file()
 
 
 def test_cli_on_the_same_face_stored_otherwise(cli, ict_too_big, ict_same_face, tmp_path):

@@ -3,9 +3,11 @@
 use std::io::Write;
 use std::path::Path;
 
-use fidmark_core::estimate::{Estimate, EstimateOptions, ScanPoint, estimate};
-use fidmark_core::io::{read_mesh, write_atomically};
+use fidmark_core::estimate::{Estimate, EstimateOptions, Report, ScanPoint, estimate};
+use fidmark_core::io::{read_mesh, write_together};
 use fidmark_core::template::Template;
+use serde::Serialize;
+use sha2::{Digest, Sha256};
 
 use crate::number::significant;
 use crate::outputs;
@@ -43,24 +45,82 @@ pub fn run(request: &Request) -> Result<(), String> {
         eprintln!("fidmark: {stage}...")
     })
     .map_err(|e| format!("{}: {e}", request.scan.display()))?;
-    if let Some(path) = &json {
-        write_text(path, &found.to_json())?;
+    let csv_text = csv.as_ref().map(|_| csv_rows(&found));
+    let json_text = json.as_ref().map(|_| {
+        let named = csv.as_deref().zip(csv_text.as_deref());
+        json_naming_its_csv(&found, named)
+    });
+    write_outputs(
+        [(json.as_deref(), json_text), (csv.as_deref(), csv_text)],
+        request.scan,
+    )?;
+    // The markers are also read on the terminal; when the JSON or CSV goes to standard
+    // output, this reading goes to standard error, out of a pipe's way.
+    let report = human_report(&request.scan.display().to_string(), &found);
+    if named.iter().any(|(_, path)| outputs::is_stdout(path)) {
+        eprint!("{report}");
+    } else {
+        print!("{report}");
     }
-    if let Some(path) = &csv {
-        write_text(path, &csv_rows(&found))?;
-    }
-    print!(
-        "{}",
-        human_report(&request.scan.display().to_string(), &found)
-    );
     for warning in &found.warnings {
         eprintln!("fidmark: warning: {}: {warning}", request.scan.display());
     }
     Ok(())
 }
 
-fn write_text(path: &Path, text: &str) -> Result<(), String> {
-    write_atomically(path, |out| out.write_all(text.as_bytes())).map_err(|e| e.to_string())
+/// The estimate's JSON; with a CSV written beside it, the CSV's name and SHA-256 digest, so
+/// a reader can tell the pair is of one run (a run killed between their renames leaves a new
+/// CSV beside the old JSON, and the digest then disagrees).
+fn json_naming_its_csv(found: &Estimate, csv: Option<(&Path, &str)>) -> String {
+    #[derive(Serialize)]
+    struct WithCsv {
+        #[serde(flatten)]
+        report: Report,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        csv: Option<CsvFile>,
+    }
+    #[derive(Serialize)]
+    struct CsvFile {
+        file: String,
+        sha256: String,
+    }
+    let csv = csv
+        .filter(|(path, _)| !outputs::is_stdout(path))
+        .map(|(path, text)| CsvFile {
+            file: path
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            sha256: hex(&Sha256::digest(text.as_bytes())),
+        });
+    let report = found.report();
+    serde_json::to_string_pretty(&WithCsv { report, csv })
+        .expect("the report holds only plain data")
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The outputs each to its file, or to standard output for `-`. The files are written
+/// together, the CSV renamed into place before the JSON that names it.
+fn write_outputs(
+    [json, csv]: [(Option<&Path>, Option<String>); 2],
+    scan: &Path,
+) -> Result<(), String> {
+    let mut files: Vec<(&Path, &[u8])> = Vec::new();
+    for (path, text) in [&csv, &json] {
+        if let (Some(path), Some(text)) = (path, text) {
+            if outputs::is_stdout(path) {
+                std::io::stdout().write_all(text.as_bytes()).map_err(|e| {
+                    format!("{}: cannot write standard output: {e}", scan.display())
+                })?;
+            } else {
+                files.push((path, text.as_bytes()));
+            }
+        }
+    }
+    write_together(&files).map_err(|e| e.to_string())
 }
 
 /// One row per marker, then per fiducial: `kind,name,x,y,z,face,vertex,confidence,off_scan`

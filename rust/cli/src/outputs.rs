@@ -6,14 +6,35 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use fidmark_core::io::write_target;
+
+/// An output path of `-` is standard output.
+pub fn is_stdout(path: &Path) -> bool {
+    path.as_os_str() == "-"
+}
+
 /// Where each of `outputs` (the command's flag for it, and its path) is written: the path
-/// itself, or the file a symbolic link at it points to (the link is kept, its target written).
+/// itself, or the file a symbolic link at it points to (the link is kept, its target written);
+/// `-` (standard output) stays `-`, and only one output may be it.
 /// Refused: an output at the input's file, two outputs at one file, an output whose folder
 /// does not exist, and one that exists but is not a regular file (a folder, a device, a pipe).
 pub fn check(input: &Path, outputs: &[(&str, &Path)]) -> Result<Vec<PathBuf>, String> {
     let mut resolved: Vec<PathBuf> = Vec::with_capacity(outputs.len());
     for &(flag, path) in outputs {
-        let target = followed(path);
+        if is_stdout(path) {
+            if let Some(before) = outputs[..resolved.len()]
+                .iter()
+                .position(|o| is_stdout(o.1))
+            {
+                return Err(format!(
+                    "{flag} - and {} - both name standard output; give one of them a file",
+                    outputs[before].0
+                ));
+            }
+            resolved.push(path.to_owned());
+            continue;
+        }
+        let target = write_target(path);
         let folder = match target.parent() {
             Some(folder) if !folder.as_os_str().is_empty() => folder,
             _ => Path::new("."),
@@ -39,7 +60,10 @@ pub fn check(input: &Path, outputs: &[(&str, &Path)]) -> Result<Vec<PathBuf>, St
                 path.display()
             ));
         }
-        if let Some(before) = resolved.iter().position(|other| same_path(other, &target)) {
+        if let Some(before) = resolved
+            .iter()
+            .position(|other| !is_stdout(other) && same_path(other, &target))
+        {
             return Err(format!(
                 "{flag} {} and {} {} name the same file; give each its own",
                 path.display(),
@@ -51,27 +75,6 @@ pub fn check(input: &Path, outputs: &[(&str, &Path)]) -> Result<Vec<PathBuf>, St
     }
     Ok(resolved)
 }
-
-/// The file a symbolic link points to (followed all the way, to a file that may not exist
-/// yet), or the path itself.
-fn followed(path: &Path) -> PathBuf {
-    let mut path = path.to_owned();
-    // A loop of links ends here, and the write then fails naming it.
-    for _ in 0..MAX_LINKS {
-        // Fails for anything but a link.
-        let Ok(next) = fs::read_link(&path) else {
-            break;
-        };
-        path = match path.parent() {
-            Some(folder) => folder.join(next),
-            None => next,
-        };
-    }
-    path
-}
-
-/// Links followed at most (as many as Linux follows).
-const MAX_LINKS: usize = 40;
 
 /// Whether two paths name one existing file (through links and `..`).
 fn same_file(a: &Path, b: &Path) -> bool {

@@ -97,6 +97,12 @@ pub enum FileError {
     #[error("{path} is empty")]
     Empty { path: PathBuf },
 
+    #[error(
+        "cannot write {path}: it exists and is not a regular file (a folder, a device or a \
+         pipe); give the path of a file"
+    )]
+    NotAFile { path: PathBuf },
+
     #[error("{path}: unsupported file type; fidmark reads and writes .obj and .ply")]
     UnsupportedFormat { path: PathBuf },
 

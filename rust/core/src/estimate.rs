@@ -323,7 +323,7 @@ fn estimate_in_working_units(
         }
     })?;
     let placed = transfer::place_markers(&aligned, template, set, &found, &map);
-    let warnings = pieces::warnings(&topology, &placed, report.as_ref());
+    let warnings = pieces::warnings(&topology, &positions, &placed, report.as_ref());
     let scan_side = ScanSide::new(&cleaned, scan);
     let trust = alignment.confidence.min(checks.confidence) as f32;
     let markers = placed.iter().map(|p| scan_side.point(p, trust)).collect();

@@ -819,7 +819,11 @@ mod tests {
         let mesh = Mesh::from_polygons(square(), polygons, None).unwrap();
         assert_eq!(mesh.triangles(), &[[0, 1, 2]]);
         assert_eq!(mesh.triangle_polygon(), &[0]);
-        assert_eq!(mesh.polygons().len(), 3, "the input's polygons are kept as they were");
+        assert_eq!(
+            mesh.polygons().len(),
+            3,
+            "the input's polygons are kept as they were"
+        );
         let degenerate = Polygons::from_lists([vec![0, 2, 2], vec![3, 3, 3]]);
         let err = Mesh::from_polygons(square(), degenerate, None).unwrap_err();
         assert_eq!(err, MeshError::NoSurface { polygons: 2 });

@@ -6,14 +6,15 @@
 
 mod obj;
 mod ply;
+mod write;
 
 use std::fs;
-use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use glam::{Vec2, Vec3};
 
 pub use self::ply::PlyEncoding;
+pub use self::write::{write_atomically, write_target, write_together};
 use crate::error::FileError;
 use crate::mesh::{Mesh, Polygons};
 
@@ -99,39 +100,6 @@ pub fn write_mesh(path: impl AsRef<Path>, mesh: &Mesh, format: Format) -> Result
         Format::Obj => obj::write(mesh, out),
         Format::Ply(encoding) => ply::write(mesh, encoding, out).map_err(std::io::Error::other),
     })
-}
-
-/// Runs `fill` on a temporary file in the target's folder, then renames it over the target.
-pub fn write_atomically(
-    path: &Path,
-    fill: impl FnOnce(&mut BufWriter<fs::File>) -> std::io::Result<()>,
-) -> Result<(), FileError> {
-    let io_error = |source| FileError::Io {
-        action: "write",
-        path: path.into(),
-        source,
-    };
-    let temporary = temporary_sibling(path);
-    let result = (|| {
-        let mut out = BufWriter::new(fs::File::create(&temporary)?);
-        fill(&mut out)?;
-        out.flush()?;
-        out.get_ref().sync_all()?;
-        drop(out);
-        fs::rename(&temporary, path)
-    })();
-    if result.is_err() {
-        let _ = fs::remove_file(&temporary);
-    }
-    result.map_err(io_error)
-}
-
-fn temporary_sibling(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    path.with_file_name(format!(".{name}.{}.partial", std::process::id()))
 }
 
 #[cfg(test)]

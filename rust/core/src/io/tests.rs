@@ -296,20 +296,28 @@ fn lines_may_end_in_cr_alone() {
 fn a_damaged_face_count_is_named_not_taken_for_a_cut_file() {
     // A strip of 150 triangles; face 100's corner count is turned from 3 into 200, and its
     // list runs past the file's end (the parser got 162 of them).
-    let positions = (0..152).map(|i| Vec3::new(i as f32 / 2.0, (i % 2) as f32, 0.0)).collect();
+    let positions = (0..152)
+        .map(|i| Vec3::new(i as f32 / 2.0, (i % 2) as f32, 0.0))
+        .collect();
     let triangles: Vec<[u32; 3]> = (0..150).map(|i| [i, i + 1, i + 2]).collect();
     let mesh = Mesh::from_triangles(positions, &triangles).unwrap();
     let mut bytes = Vec::new();
     ply::write(&mesh, PlyEncoding::BinaryLittleEndian, &mut bytes).unwrap();
-    let payload = bytes.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+    let payload = bytes
+        .windows(11)
+        .position(|w| w == b"end_header\n")
+        .unwrap()
+        + 11;
     // Vertices are 3 floats; faces a byte of count and 3 unsigned ints.
     let count_of_face_100 = payload + 152 * 12 + 100 * 13;
     assert_eq!(bytes[count_of_face_100], 3);
     bytes[count_of_face_100] = 200;
     let err = ply(&bytes).unwrap_err().to_string();
     assert!(
-        err.contains("the fault is likely at face 100: it lists 162 corners or more where \
-                      the faces before it list at most 3"),
+        err.contains(
+            "the fault is likely at face 100: it lists 162 corners or more where \
+                      the faces before it list at most 3"
+        ),
         "{err}"
     );
     // Face 10 of 20 corners fits in the file: it swallows the next faces, whose garbage
@@ -324,7 +332,9 @@ fn a_damaged_face_count_is_named_not_taken_for_a_cut_file() {
     // A file cut short says so, and where.
     let mut bytes = Vec::new();
     ply::write(&mesh, PlyEncoding::BinaryLittleEndian, &mut bytes).unwrap();
-    let err = ply(&bytes[..payload + 152 * 12 + 120 * 13 + 5]).unwrap_err().to_string();
+    let err = ply(&bytes[..payload + 152 * 12 + 120 * 13 + 5])
+        .unwrap_err()
+        .to_string();
     assert!(
         err.contains("the file ends early (truncated?), inside face 120 of 150"),
         "{err}"
