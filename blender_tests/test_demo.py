@@ -19,7 +19,8 @@ from addon import results
 REPO = Path(__file__).resolve().parents[1]
 SIZE = 128  # small and few samples, so it stays quick; still a few pixels per marker
 ESTIMATE_KEYS = {
-    "confidence", "markers", "off_scan", "fiducials", "transform", "checks", "cleanup", "timings_ms",
+    "confidence", "markers", "off_scan", "fiducials", "transform", "checks", "cleanup", "warnings",
+    "timings_ms",
 }
 
 

@@ -59,6 +59,10 @@ What each layer is handed, and what fidmark says (x: refused with the message; o
                                   claiming 4e9 vertices, an index past 2^32, an index before
                                   the first vertex, .stl, missing (FILE_CASES): fidmark.load,
                                   CLI, headless
+    memory                        a scan too large for the memory the process may have (an
+                                  address-space limit): OutOfMemoryError with the need, before
+                                  the work (fidmark.Mesh, fidmark.load, estimate, CLI); the
+                                  interpreter goes on
     outputs                       over the scan, two at one path, a missing folder, a folder,
                                   device or pipe at the path, `-` twice: refused before the work
                                   (CLI, tests/test_bad_inputs.py); a symbolic link followed,

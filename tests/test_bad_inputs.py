@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import re
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -184,6 +185,55 @@ def test_a_second_face_beside_the_face_is_warned_of(ict_too_big, ict_beside_a_co
     assert len(found.warnings) == 1 and re.search(warning, found.warnings[0]), found.warnings
     assert json.loads(found.to_json())["warnings"] == found.warnings
     assert face.warnings == []
+
+
+# A scan too large for the memory the process may have (here: 1 GB of address space, as
+# `ulimit -v` sets): refused before the work with what it needs, and the interpreter goes on
+# (an allocation failure ended it, and in Blender the artist's unsaved scene with it).
+TOO_LARGE_FOR = 1000 << 20
+TOO_LARGE_SCRIPT = """
+import resource, sys
+resource.setrlimit(resource.RLIMIT_AS, ({limit}, {limit}))
+import numpy as np, fidmark
+n = 1000  # a 1000 x 1000 grid: 2M triangles, which fit in the limit but their estimate not
+x, y = np.meshgrid(np.arange(n, dtype=np.float32), np.arange(n, dtype=np.float32))
+positions = np.stack([x.ravel(), y.ravel(), np.sin(x.ravel() / 7)], axis=1)
+i = (np.arange(n - 1)[:, None] * n + np.arange(n - 1)[None, :]).ravel()
+faces = np.concatenate([np.stack([i, i + 1, i + n], 1), np.stack([i + 1, i + n + 1, i + n], 1)])
+mesh = fidmark.Mesh(positions, faces.astype(np.int32))
+mesh.save(sys.argv[1])
+try:
+    fidmark.estimate(mesh)
+except fidmark.OutOfMemoryError as error:
+    print("refused:", error)
+print("the interpreter goes on")
+"""
+
+
+def run_under_the_limit(*args) -> subprocess.CompletedProcess:
+    import resource
+
+    def limited():
+        resource.setrlimit(resource.RLIMIT_AS, (TOO_LARGE_FOR, TOO_LARGE_FOR))
+
+    return subprocess.run(args, capture_output=True, text=True, timeout=600,
+                          preexec_fn=limited)
+
+
+@pytest.fixture(scope="module")
+def too_large(tmp_path_factory) -> tuple[subprocess.CompletedProcess, Path]:
+    path = tmp_path_factory.mktemp("large") / "grid.ply"
+    script = TOO_LARGE_SCRIPT.format(limit=TOO_LARGE_FOR)
+    return subprocess.run([sys.executable, "-c", script, str(path)], capture_output=True,
+                          text=True, timeout=600), path
+
+
+def test_a_scan_too_large_for_the_memory_is_refused_and_python_goes_on(too_large):
+    run, _ = too_large
+    assert run.returncode == 0, run.stderr
+    assert re.search(r"refused: work on a scan of 1996002 triangles needs about \d+ MB of "
+                     r"memory, and the process may have 1000 MB of address space", run.stdout)
+    assert run.stdout.endswith("the interpreter goes on\n")
 
 
 # --- the command line -----------------------------------------------------------------------
@@ -379,6 +429,14 @@ def test_cli_warns_of_a_second_face(cli, ict_too_big, ict_beside_a_copy, tmp_pat
     assert len(report["warnings"]) == 1
     assert_on_one_of_the_faces(ict_too_big[0].markers.positions,
                                [m["position"] for m in report["markers"]], offset)
+
+
+def test_cli_refuses_a_scan_too_large_for_the_memory(cli, too_large):
+    _, path = too_large
+    run = run_under_the_limit(str(cli), "estimate", str(path))
+    assert run.returncode == 1, run.stderr
+    assert re.search(r"grid\.ply: work on a scan of 1996002 triangles needs about \d+ MB",
+                     run.stderr), run.stderr
 
 
 def test_cli_on_a_face_1000x_too_big(cli, ict_too_big, tmp_path):

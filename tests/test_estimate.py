@@ -65,8 +65,10 @@ def test_the_markers_sit_on_the_face_where_the_landmarks_say(james_estimate: fid
 def test_json_has_the_documented_shape(james_estimate: fidmark.Estimate) -> None:
     report = json.loads(james_estimate.to_json())
     assert set(report) == {
-        "confidence", "markers", "off_scan", "fiducials", "transform", "checks", "cleanup", "timings_ms",
+        "confidence", "markers", "off_scan", "fiducials", "transform", "checks", "cleanup",
+        "warnings", "timings_ms",
     }
+    assert report["warnings"] == [] == james_estimate.warnings
     first = report["markers"][0]
     assert set(first) >= {"name", "position", "face", "barycentric", "vertex", "confidence"}
     listed = james_estimate.markers.to_list()

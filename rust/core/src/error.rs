@@ -118,4 +118,10 @@ pub enum FileError {
 
     #[error("{path}: {source}")]
     Mesh { path: PathBuf, source: MeshError },
+
+    #[error("{path}: {source}")]
+    TooLarge {
+        path: PathBuf,
+        source: crate::memory::OutOfMemory,
+    },
 }

@@ -18,6 +18,7 @@ use crate::checks::{self, Checks};
 use crate::cleanup::{self, Cleaned, CleanupError, CleanupOptions, CleanupReport, NEW};
 use crate::curvature::{self, Curvature};
 use crate::fiducials::{self, AlignedScan, Found};
+use crate::memory::{self, OutOfMemory};
 use crate::mesh::Mesh;
 use crate::pieces;
 use crate::surface::{Surface, SurfacePoint};
@@ -72,6 +73,9 @@ pub enum EstimateError {
          the face turned away from where the alignment put it"
     )]
     Doubtful { reason: String },
+
+    #[error(transparent)]
+    OutOfMemory(#[from] OutOfMemory),
 
     #[error(
         "the scan is {pieces} separate pieces and cleanup keeps only the largest, which has \
@@ -207,6 +211,7 @@ pub fn estimate(
     options: &EstimateOptions,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Estimate, EstimateError> {
+    memory::check_room(scan.triangle_count())?;
     let unit = scan.working_unit();
     if unit == 1.0 {
         return estimate_in_working_units(scan, template, options, progress);

@@ -13,6 +13,7 @@ pub mod estimate;
 pub mod fiducials;
 pub mod info;
 pub mod io;
+pub mod memory;
 pub mod mesh;
 pub mod pieces;
 pub mod surface;

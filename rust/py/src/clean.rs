@@ -10,7 +10,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::{FidmarkError, PyMesh, arrays};
+use crate::{FidmarkError, OutOfMemoryError, PyMesh, arrays};
 
 create_exception!(
     fidmark,
@@ -22,6 +22,7 @@ create_exception!(
 fn cleanup_error(error: CoreCleanupError) -> PyErr {
     match error {
         CoreCleanupError::InvalidOption { .. } => PyValueError::new_err(error.to_string()),
+        CoreCleanupError::OutOfMemory(_) => OutOfMemoryError::new_err(error.to_string()),
         _ => CleanupError::new_err(error.to_string()),
     }
 }

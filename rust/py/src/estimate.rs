@@ -15,7 +15,8 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
 use crate::template::{PyTemplate, template_error};
-use crate::{FidmarkError, PyMesh, arrays, mesh_error};
+use crate::{FidmarkError, OutOfMemoryError, PyMesh, arrays, mesh_error};
+use fidmark_core::cleanup::CleanupError as CoreCleanupError;
 
 create_exception!(
     fidmark,
@@ -27,6 +28,10 @@ create_exception!(
 fn estimate_error(error: CoreEstimateError) -> PyErr {
     match error {
         CoreEstimateError::UnknownMarkerSet { .. } => PyValueError::new_err(error.to_string()),
+        CoreEstimateError::OutOfMemory(_)
+        | CoreEstimateError::Cleanup(CoreCleanupError::OutOfMemory(_)) => {
+            OutOfMemoryError::new_err(error.to_string())
+        }
         _ => EstimateError::new_err(error.to_string()),
     }
 }

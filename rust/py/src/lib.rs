@@ -45,6 +45,19 @@ create_exception!(
     "A mesh file could not be read or written."
 );
 
+create_exception!(
+    fidmark,
+    OutOfMemoryError,
+    FidmarkError,
+    "The scan needs more memory than this process may have; the message says how much. \
+     Raised before the work starts, so the interpreter (and Blender) go on."
+);
+
+/// The k of an (M, k) array-like, where it has a shape.
+fn row_length(rows: &Bound<'_, PyAny>) -> Option<usize> {
+    rows.getattr("shape").ok()?.get_item(1).ok()?.extract().ok()
+}
+
 pub(crate) fn mesh_error(error: CoreMeshError) -> PyErr {
     MeshError::new_err(error.to_string())
 }
@@ -53,6 +66,7 @@ fn file_error(error: CoreFileError) -> PyErr {
     match error {
         // A file that parsed but is not a valid mesh is a mesh problem, named with its file.
         CoreFileError::Mesh { .. } => MeshError::new_err(error.to_string()),
+        CoreFileError::TooLarge { .. } => OutOfMemoryError::new_err(error.to_string()),
         _ => FileError::new_err(error.to_string()),
     }
 }
@@ -82,6 +96,14 @@ impl PyMesh {
         corner_vert: Option<&Bound<'_, PyAny>>,
         uvs: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        // Before any copy: a mesh too large for the process is refused, not an abort.
+        let corners = match (faces, corner_vert) {
+            (Some(faces), _) => faces.len().unwrap_or(0) * row_length(faces).unwrap_or(4),
+            (None, Some(corners)) => corners.len().unwrap_or(0),
+            (None, None) => 0,
+        };
+        fidmark_core::memory::check_room_to_build(corners)
+            .map_err(|e| OutOfMemoryError::new_err(e.to_string()))?;
         let positions = arrays::points::<3>(py, positions, "positions")?;
         let polygons = arrays::polygons(py, faces, loop_start, loop_total, corner_vert)?;
         let uvs = uvs
@@ -229,6 +251,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("FidmarkError", py.get_type::<FidmarkError>())?;
     m.add("MeshError", py.get_type::<MeshError>())?;
     m.add("FileError", py.get_type::<FileError>())?;
+    m.add("OutOfMemoryError", py.get_type::<OutOfMemoryError>())?;
     m.add_class::<PyMesh>()?;
     template::register(m)?;
     clean::register(m)?;

@@ -194,6 +194,9 @@ impl CleanupOptions {
 /// Why a scan could not be cleaned.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum CleanupError {
+    #[error(transparent)]
+    OutOfMemory(#[from] crate::memory::OutOfMemory),
+
     #[error("cleanup option {name} is {value}, but it must be {expected}")]
     InvalidOption {
         name: &'static str,
@@ -404,6 +407,7 @@ pub struct Cleaned {
 /// size of about one ([`Mesh::working_unit`]: exact, and the same numbers at every scale), and
 /// the clean mesh is scaled back.
 pub fn clean(mesh: &Mesh, options: &CleanupOptions) -> Result<Cleaned, CleanupError> {
+    crate::memory::check_room(mesh.triangle_count())?;
     let unit = mesh.working_unit();
     if unit == 1.0 {
         return clean_in_working_units(mesh, options);

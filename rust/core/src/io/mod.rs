@@ -53,11 +53,19 @@ impl Format {
 pub fn read_mesh(path: impl AsRef<Path>) -> Result<Mesh, FileError> {
     let path = path.as_ref();
     let format = Format::from_path(path)?;
-    let bytes = fs::read(path).map_err(|source| FileError::Io {
+    let io_error = |source| FileError::Io {
         action: "read",
         path: path.into(),
         source,
+    };
+    let size = fs::metadata(path).map_err(io_error)?.len();
+    // A binary PLY is the denser: it may be text, and is then counted as more triangles.
+    let binary = matches!(format, Format::Ply(_));
+    crate::memory::check_room_to_read(size, binary).map_err(|source| FileError::TooLarge {
+        path: path.into(),
+        source,
     })?;
+    let bytes = fs::read(path).map_err(io_error)?;
     parse_mesh(&bytes, format, path)
 }
 

@@ -5,6 +5,7 @@ per-element Python work, and raises :class:`FidmarkError` subclasses on bad inpu
 """
 
 from ._native import FidmarkError, FileError, Mesh, MeshError, Template, TemplateError, __version__, load
+from ._native import OutOfMemoryError
 from ._native import CleanupError, clean
 from ._native import AlignError, align
 from ._native import curvature
@@ -19,6 +20,7 @@ __all__ = [
     "FileError",
     "Mesh",
     "MeshError",
+    "OutOfMemoryError",
     "Points",
     "Template",
     "TemplateError",

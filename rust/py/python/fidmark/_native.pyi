@@ -18,6 +18,9 @@ class MeshError(FidmarkError):
 class FileError(FidmarkError):
     """A mesh file could not be read or written."""
 
+class OutOfMemoryError(FidmarkError):
+    """The scan needs more memory than this process may have; raised before the work."""
+
 class Mesh:
     """A checked mesh: polygons as given, plus their triangulation."""
 
