@@ -78,6 +78,16 @@ pub enum EstimateError {
     OutOfMemory(#[from] OutOfMemory),
 
     #[error(
+        "{reason}; the scan is about {times:.1} times the size of a head and the face was not \
+         found in it: if it holds more than a head (shoulders, a body), cut the head and neck \
+         out of it and estimate that"
+    )]
+    AroundAHead {
+        times: f64,
+        reason: Box<EstimateError>,
+    },
+
+    #[error(
         "the scan is {pieces} separate pieces and cleanup keeps only the largest, which has \
          {vertices} vertices, too few to align (it takes {needed}); if the scan is a soup of \
          unconnected triangles, weld its vertices first (in Blender: Merge by Distance)"
@@ -418,8 +428,34 @@ fn pose_on_template(
     }
     match find_the_head(scan, &head, &settle, params, &mut trials, judge)? {
         Some(posed) => Ok(posed),
-        None => Err(trials.refusal()),
+        None => {
+            let times = trials
+                .scale
+                .map(|(_, scale)| heads_across(scan, &settle.head, scale));
+            let refusal = trials.refusal();
+            Err(match times {
+                Some(times) if times >= MORE_THAN_A_HEAD => EstimateError::AroundAHead {
+                    times,
+                    reason: Box::new(refusal),
+                },
+                _ => refusal,
+            })
+        }
     }
+}
+
+/// A scan this many times the template head's size holds more than a head (an upper body is
+/// about 2.3, a full body 7): when the face is not found in it, the refusal says so, for the
+/// reason a face was not found is then most likely all that surrounds it.
+const MORE_THAN_A_HEAD: f64 = 2.0;
+
+/// How many times the template head's radius the scan's is, at `scale` (scan to template).
+fn heads_across(scan: &[Vec3], head: &Ball, scale: f64) -> f64 {
+    let low = scan.iter().copied().fold(Vec3::INFINITY, Vec3::min);
+    let high = scan.iter().copied().fold(Vec3::NEG_INFINITY, Vec3::max);
+    let centre = (low + high) / 2.0;
+    let radius = scan.iter().map(|p| p.distance(centre)).fold(0.0, f32::max);
+    f64::from(radius) * scale / f64::from(head.radius)
 }
 
 /// The poses [`pose_on_template`] tried and did not take: the most confident that failed the
@@ -428,6 +464,8 @@ fn pose_on_template(
 struct Trials {
     failed: Option<Alignment>,
     judged: Option<(f64, EstimateError)>,
+    /// The scale (scan to template) of the most confident pose tried, and its confidence.
+    scale: Option<(f64, f64)>,
 }
 
 impl Trials {
@@ -437,6 +475,9 @@ impl Trials {
         alignment: Alignment,
         judge: &mut dyn FnMut(Alignment) -> Result<Posed, EstimateError>,
     ) -> Option<Posed> {
+        if self.scale.is_none_or(|(c, _)| alignment.confidence > c) {
+            self.scale = Some((alignment.confidence, alignment.scan_to_template.scale));
+        }
         if !alignment.success {
             self.failed = Some(match self.failed.take() {
                 Some(before) => more_confident(before, alignment),
@@ -937,6 +978,22 @@ impl<'a> ScanSide<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_scan_is_measured_in_heads_at_the_poses_scale() {
+        let head = Ball {
+            centre: Vec3::ZERO,
+            radius: 0.1,
+        };
+        // A body 1.7 long in metres; a pose that scales it by 1 (a template in metres).
+        let body = [Vec3::new(0.0, -0.85, 0.0), Vec3::new(0.1, 0.85, 0.05)];
+        let times = heads_across(&body, &head, 1.0);
+        // Half its bounding box's diagonal: 0.852, 8.52 heads of radius 0.1.
+        assert!((times - 8.52).abs() < 0.01, "{times}");
+        // The same in millimetres, with the pose's scale 1/1000.
+        let in_mm = body.map(|p| p * 1000.0);
+        assert!((heads_across(&in_mm, &head, 1e-3) - times).abs() < 1e-3);
+    }
 
     /// Triangles that share no vertex, as an unwelded (STL-style) export writes a surface.
     fn soup(count: usize) -> Mesh {
