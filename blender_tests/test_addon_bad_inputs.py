@@ -224,6 +224,13 @@ def test_the_operator_on_polygons_repeating_a_vertex(addon, neutral_obj):
     assert_empties_at(addon, bpy.context.object, fidmark.estimate(face).markers, 1.0)
 
 
+def test_the_operator_on_nan_vertices_no_face_uses(addon, neutral_obj):
+    face = fidmark.load(neutral_obj)
+    scan_object(bad_inputs.with_nan_vertices_no_face_uses(Arrays.of_mesh(face)), "nan-padded")
+    assert bpy.ops.fidmark.estimate_markers() == {"FINISHED"}
+    assert_empties_at(addon, bpy.context.object, fidmark.estimate(face).markers, 1.0)
+
+
 @pytest.mark.parametrize("kind", sorted(bad_inputs.OTHER_PIECE))
 def test_the_operator_warns_of_a_second_face(addon, neutral_obj, kind):
     """The markers go on one face, and the result says (in the sidebar's summary, which the

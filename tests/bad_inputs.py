@@ -39,7 +39,7 @@ What each layer is handed, and what fidmark says (x: refused with the message; o
     a face 1000x too big          ok     ok   ok  ok       ok        (same markers, 1000x)
     a third of its faces wound    ok     ok   ok  ok       ok        (same markers)
       the other way
-    NaN on vertices no face uses  ok     ok   -   -        -         (same markers; dropped as
+    NaN on vertices no face uses  ok     ok   ok  ok       ok        (same markers; dropped as
                                                                    unreferenced vertices)
     a face as a triangle soup     ok     ok   ok  ok       ok        (same markers)
       (STL-style: no two triangles share a vertex, as a split at UV seams is in places)
@@ -440,10 +440,19 @@ OTHER_PIECE = {"a-second-face": (1.0, r"another separate piece of \d+ triangles 
                                            r"triangles \(1\d% of")}
 
 
+def with_nan_vertices_no_face_uses(arrays: Arrays, count: int = 3) -> Arrays:
+    """The scan with `count` NaN vertices appended that no face uses (exporters leave such
+    placeholders): dropped with the other unused vertices, and the same markers."""
+    padding = np.full((count, 3), np.nan, dtype=arrays.positions.dtype)
+    return Arrays(np.vstack([arrays.positions, padding]), arrays.loop_start, arrays.loop_total,
+                  arrays.corner_vert)
+
+
 # Scans that are not bad input though they look odd: the same face, and the same markers.
 SAME_FACE = {"wound-every-which-way": wound_every_which_way,
              "triangle-soup": face_as_triangle_soup,
-             "repeated-vertices": with_repeated_vertices}
+             "repeated-vertices": with_repeated_vertices,
+             "nan-vertices-no-face-uses": with_nan_vertices_no_face_uses}
 
 
 # "The same markers" allows for fidmark's own noise: scaling by 1000 rounds every coordinate
