@@ -247,9 +247,7 @@ def test_the_same_markers_at_every_scale(james: fidmark.Mesh, james_estimate: fi
     scan in any units gets the same markers relative to its size: exactly, for a scan scaled
     by a power of two (about 1e-6, 1e6 and 7e19 here), whose coordinates keep every digit.
     (Before, the spike step removed 499 triangles of james up to 1e8, 694 at 1e9 and none
-    from 1e10, and at 1e20 squared lengths overflowed.) A power of ten rounds every
-    coordinate anew, and that the markers still follow (0.3 mm at 1e-6, up to 12.8 mm on the
-    jaw at 1e20) is the estimate's sensitivity to its input's last digits, not to scale."""
+    from 1e10, and at 1e20 squared lengths overflowed.)"""
     positions = (james.positions.astype(np.float64) * factor).astype(np.float32)
     scaled = fidmark.Mesh(positions=positions, loop_start=james.loop_start,
                           loop_total=james.loop_total, corner_vert=james.corner_vert)
@@ -259,6 +257,32 @@ def test_the_same_markers_at_every_scale(james: fidmark.Mesh, james_estimate: fi
     assert result.confidence == james_estimate.confidence
     assert result.transform["scale"] * factor == pytest.approx(
         james_estimate.transform["scale"], rel=1e-12)
+
+
+@pytest.mark.parametrize("factor", [
+    1e-6, 1e6,
+    # Not yet: the outer right eye corner's 9 mm search sphere cuts its candidates in and out
+    # with a pose a fraction of a degree off, and it jumps 13.6 units to the lid's crease (in
+    # 5 of 8 roundings of james's coordinates at scale 1 too). Widening the sphere to 12 mm
+    # holds it, but costs james 3.76 -> 4.86% (bench/README.md, the scan kinds' notes).
+    pytest.param(1e20, marks=pytest.mark.xfail(reason="the outer eye corner is bistable")),
+])
+def test_the_same_markers_at_a_power_of_ten(james: fidmark.Mesh,
+                                            james_estimate: fidmark.Estimate,
+                                            factor: float) -> None:
+    """A power of ten rounds every coordinate anew (by up to half a float's last digit), and
+    the markers follow the surface, not those digits: within a thousandth of the face's size
+    at the median and half a percent at most (james is 321 units across)."""
+    positions = (james.positions.astype(np.float64) * factor).astype(np.float32)
+    scaled = fidmark.Mesh(positions=positions, loop_start=james.loop_start,
+                          loop_total=james.loop_total, corner_vert=james.corner_vert)
+    result = fidmark.estimate(scaled, markers="ibug68")
+    size = np.ptp(james.positions, axis=0).max()
+    offsets = np.linalg.norm(result.markers.positions.astype(np.float64) / factor
+                             - james_estimate.markers.positions, axis=1) / size
+    assert np.median(offsets) < 1e-3 and offsets.max() < 5e-3, (
+        f"markers moved by {np.median(offsets) * size:.2f} (median) and up to "
+        f"{offsets.max() * size:.2f} of {size:.0f} units")
 
 
 def test_a_byte_order_mark_costs_no_vertex(james: fidmark.Mesh,
