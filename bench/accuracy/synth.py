@@ -352,12 +352,8 @@ class CylinderGrid:
         v00, v10, v11 = corner, corner + w, v01 + w
 
         def length(i, j):
-            # Squared, column by column: a cell's two diagonals often tie, and a reduction
-            # along the rows (np.linalg.norm's) rounds differently with the array's alignment
-            # in memory, so the same scan was cut along the other diagonal now and then.
-            d = self.points[i] - self.points[j]
-            squared = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]
-            return np.where(keep[i] & keep[j], squared, np.inf)
+            d = np.linalg.norm(self.points[i] - self.points[j], axis=1)
+            return np.where(keep[i] & keep[j], d, np.inf)
 
         main = length(v00, v11) <= length(v01, v10)
         candidates = np.concatenate(
@@ -367,7 +363,7 @@ class CylinderGrid:
             ]
         )
         longest = np.max([length(candidates[:, k], candidates[:, (k + 1) % 3]) for k in range(3)], axis=0)
-        triangles = candidates[longest <= max_edge * max_edge]
+        triangles = candidates[longest <= max_edge]
         used, compact = np.unique(triangles, return_inverse=True)
         return self.points[used], compact.reshape(-1, 3), self.rays[used]
 
