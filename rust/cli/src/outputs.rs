@@ -6,7 +6,7 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use fidmark_core::io::write_target;
+use fidmark_core::io::writable_target;
 
 /// An output path of `-` is standard output.
 pub fn is_stdout(path: &Path) -> bool {
@@ -34,7 +34,7 @@ pub fn check(input: &Path, outputs: &[(&str, &Path)]) -> Result<Vec<PathBuf>, St
             resolved.push(path.to_owned());
             continue;
         }
-        let target = write_target(path);
+        let target = writable_target(path).map_err(|e| format!("{flag} {e}"))?;
         let folder = match target.parent() {
             Some(folder) if !folder.as_os_str().is_empty() => folder,
             _ => Path::new("."),
@@ -45,14 +45,6 @@ pub fn check(input: &Path, outputs: &[(&str, &Path)]) -> Result<Vec<PathBuf>, St
                 path.display(),
                 folder.display()
             ));
-        }
-        if let Ok(metadata) = fs::metadata(&target) {
-            if !metadata.is_file() {
-                return Err(format!(
-                    "{flag} {}: it exists and is not a regular file; give the path of a file",
-                    path.display()
-                ));
-            }
         }
         if same_file(&target, input) {
             return Err(format!(

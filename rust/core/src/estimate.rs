@@ -451,11 +451,7 @@ const MORE_THAN_A_HEAD: f64 = 2.0;
 
 /// How many times the template head's radius the scan's is, at `scale` (scan to template).
 fn heads_across(scan: &[Vec3], head: &Ball, scale: f64) -> f64 {
-    let low = scan.iter().copied().fold(Vec3::INFINITY, Vec3::min);
-    let high = scan.iter().copied().fold(Vec3::NEG_INFINITY, Vec3::max);
-    let centre = (low + high) / 2.0;
-    let radius = scan.iter().map(|p| p.distance(centre)).fold(0.0, f32::max);
-    f64::from(radius) * scale / f64::from(head.radius)
+    f64::from(Ball::around(scan).radius) * scale / f64::from(head.radius)
 }
 
 /// The poses [`pose_on_template`] tried and did not take: the most confident that failed the
@@ -724,18 +720,7 @@ const PROMISING_COVERAGE: f64 = 0.8;
 /// outside), and the rest of the head inside it anchors the scale: a ball around the face
 /// alone let an open jaw, which lies below the template's chin, stretch the fit by a fifth.
 pub fn template_ball(template: &Template) -> Ball {
-    let positions = template.mesh.positions();
-    let low = positions.iter().copied().fold(Vec3::INFINITY, Vec3::min);
-    let high = positions
-        .iter()
-        .copied()
-        .fold(Vec3::NEG_INFINITY, Vec3::max);
-    let centre = (low + high) / 2.0;
-    let radius = positions
-        .iter()
-        .map(|p| p.distance(centre))
-        .fold(0.0, f32::max);
-    Ball { centre, radius }
+    Ball::around(template.mesh.positions())
 }
 
 /// The ball round the template's fiducials, reaching 1.3 times as far as the farthest: the

@@ -31,6 +31,14 @@ pub fn warnings(
     markers: &[Placed],
     cleanup: Option<&CleanupReport>,
 ) -> Vec<String> {
+    // The usual scan: the cleanup left one piece and dropped none worth a word, and its
+    // report says so without a pass over the scan's edges.
+    if let Some(report) = cleanup
+        && report.output_components == 1
+        && (report.largest_piece_removed as u64) < MIN_OTHER_PIECE as u64
+    {
+        return Vec::new();
+    }
     let components = topology.components();
     let Some(face) = piece_of_most(&components.labels, markers) else {
         return Vec::new();

@@ -28,6 +28,17 @@ pub struct Ball {
 }
 
 impl Ball {
+    /// The smallest ball round the points' bounding box centre that holds them all.
+    pub fn around(points: &[Vec3]) -> Self {
+        let (low, high) = crate::info::bounding_box(points);
+        let centre = (low + high) / 2.0;
+        let radius = points
+            .iter()
+            .map(|p| p.distance(centre))
+            .fold(0.0, f32::max);
+        Ball { centre, radius }
+    }
+
     pub fn contains(&self, p: Vec3) -> bool {
         p.distance_squared(self.centre) <= self.radius * self.radius
     }

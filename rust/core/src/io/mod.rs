@@ -14,7 +14,7 @@ use std::path::Path;
 use glam::{Vec2, Vec3};
 
 pub use self::ply::PlyEncoding;
-pub use self::write::{write_atomically, write_target, write_together};
+pub use self::write::{writable_target, write_atomically, write_target, write_together};
 use crate::error::FileError;
 use crate::mesh::{Mesh, Polygons};
 

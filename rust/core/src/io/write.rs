@@ -83,8 +83,9 @@ pub fn write_target(path: &Path) -> PathBuf {
 /// Links followed at most (as many as Linux follows).
 const MAX_LINKS: usize = 40;
 
-/// The write target of `path`, refused when something other than a regular file is there.
-fn writable_target(path: &Path) -> Result<PathBuf, FileError> {
+/// The write target of `path` ([`write_target`]), refused when something other than a
+/// regular file is there.
+pub fn writable_target(path: &Path) -> Result<PathBuf, FileError> {
     let target = write_target(path);
     match fs::metadata(&target) {
         Ok(metadata) if !metadata.is_file() => Err(FileError::NotAFile { path: path.into() }),
